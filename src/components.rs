@@ -1,0 +1,40 @@
+//! Particle components: the ECS is the source of truth for every particle's state.
+
+use crate::math::{Mat3, Vec3};
+use bevy_ecs::prelude::*;
+
+/// Stable index of a particle (its row in the solver's structure-of-arrays view).
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct ParticleIndex(pub u32);
+
+/// Centre position, m.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct Position(pub Vec3);
+
+/// Velocity, m/s (half-step velocity of the central-difference scheme).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct Velocity(pub Vec3);
+
+/// Resultant force of the last step (eq. 2), N.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct Force(pub Vec3);
+
+/// An applied external force `F_ext` (eq. 2), N; constant until changed.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct ExternalForce(pub Vec3);
+
+/// Radius, m.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct Radius(pub f64);
+
+/// Physical (unscaled) mass, kg. Inertia is `mass × mass_scaling`.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct Mass(pub f64);
+
+/// Index of the particle's material in the pipeline (one material per pipeline today).
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MaterialId(pub u16);
+
+/// Per-particle stress σ_p (eq. 23), Pa, tension positive; updated at every record step.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct ParticleStress(pub Mat3);

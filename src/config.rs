@@ -1,0 +1,665 @@
+//! The pipeline file format (SPEC §2): RON, SI units everywhere.
+//!
+//! Every struct here is plain `serde` data; every field's doc states its unit and default.
+//! [`load_pipeline`] reads a file, applies `--set` overrides and validates the result, turning
+//! any problem into an [`InputError`] that names the file, line, column and field.
+
+use crate::error::{InputError, locate_field};
+use crate::ron_edit;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The embedded default pipeline (`pipelines/nial_hot_pressing.ron`).
+pub const DEFAULT_PIPELINE: &str = include_str!("../pipelines/nial_hot_pressing.ron");
+/// The name under which the embedded default is reported in messages.
+pub const DEFAULT_PIPELINE_PATH: &str = "pipelines/nial_hot_pressing.ron";
+
+/// A whole process: material, powder, container, integrator, phases and what to record.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    /// Name of the run; the file stem of every output.
+    pub name: String,
+    /// Free text shown by `sinterdem check`. Default: empty.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of the random generator (powder radii and positions). Default 1.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Specimen temperature before the first phase, K. Default 293.15 K.
+    #[serde(default = "default_temperature")]
+    pub initial_temperature: f64,
+    /// Pressure on the top punch before the first phase, Pa. Default 0.
+    #[serde(default)]
+    pub initial_pressure: f64,
+    /// The powder's material.
+    pub material: Material,
+    /// The particles: generated or given.
+    pub powder: Powder,
+    /// What holds the particles.
+    pub container: Container,
+    /// Time integration shared by all phases (each phase may override it).
+    pub integrator: Integrator,
+    /// The process, in order.
+    pub phases: Vec<Phase>,
+    /// What is written, and how often. Default: every 10 s, CSV only.
+    #[serde(default)]
+    pub record: Record,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn default_temperature() -> f64 {
+    293.15
+}
+
+/// Material constants (the seed's Table 1 and the contact parameters of eq. 3–18).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Name shown in reports.
+    pub name: String,
+    /// Density ρ, kg/m³.
+    pub density: f64,
+    /// Normal contact stiffness k_n (eq. 4, 13), N/m.
+    pub contact_stiffness: f64,
+    /// Damping ratio ζ of the compaction dashpot (eq. 9), dimensionless, ≥ 0.
+    pub damping_ratio: f64,
+    /// Surface energy γ_s (eq. 16), J/m². Default 0 (no sintering driving force).
+    #[serde(default)]
+    pub surface_energy: f64,
+    /// Dihedral angle Ψ (eq. 16), degrees, in (0, 180]. Default 180.
+    #[serde(default = "default_dihedral")]
+    pub dihedral_angle: f64,
+    /// Atomic volume Ω (eq. 18), m³. Default 1e-29.
+    #[serde(default = "default_atomic_volume")]
+    pub atomic_volume: f64,
+    /// Grain-boundary diffusion D_g δ_g (eq. 18), m³/s. Default: constant 0 (no flow).
+    #[serde(default)]
+    pub boundary_diffusion: Diffusion,
+    /// Temperature at and above which particle contacts use the sintering law, K. Default 1000 K.
+    #[serde(default = "default_onset")]
+    pub sintering_onset: f64,
+    /// Floor a_min of the neck radius as a fraction of R* (keeps η > 0 at first touch).
+    /// Default 0.01.
+    #[serde(default = "default_min_neck")]
+    pub min_neck_radius: f64,
+}
+
+fn default_dihedral() -> f64 {
+    180.0
+}
+fn default_atomic_volume() -> f64 {
+    1e-29
+}
+fn default_onset() -> f64 {
+    1000.0
+}
+fn default_min_neck() -> f64 {
+    0.01
+}
+
+/// Grain-boundary diffusion `D_g δ_g(T)`, m³/s.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Diffusion {
+    /// The same value at every temperature, m³/s.
+    Constant(f64),
+    /// `value · exp(−Q/R · (1/T − 1/at))`: `value` (m³/s) at the reference temperature `at` (K),
+    /// activation energy `activation_energy` Q (J/mol).
+    Arrhenius {
+        /// D_g δ_g at the reference temperature, m³/s.
+        value: f64,
+        /// Reference temperature, K.
+        at: f64,
+        /// Activation energy Q, J/mol.
+        activation_energy: f64,
+    },
+}
+
+impl Default for Diffusion {
+    fn default() -> Self {
+        Diffusion::Constant(0.0)
+    }
+}
+
+/// The molar gas constant, J/(mol K).
+pub const GAS_CONSTANT: f64 = 8.314_462_618;
+
+impl Diffusion {
+    /// `D_g δ_g` at temperature `t` (K), m³/s.
+    pub fn at(&self, t: f64) -> f64 {
+        match *self {
+            Diffusion::Constant(v) => v,
+            Diffusion::Arrhenius { value, at, activation_energy } => {
+                value * (-activation_energy / GAS_CONSTANT * (1.0 / t - 1.0 / at)).exp()
+            }
+        }
+    }
+}
+
+/// The particles of the run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Powder {
+    /// `count` particles with radii drawn from `radius`, placed as a random loose cloud.
+    Powder {
+        /// Number of particles, ≥ 1.
+        count: usize,
+        /// Radius distribution, m.
+        radius: RadiusDistribution,
+    },
+    /// Particles read from a CSV file (`x,y,z,r` and optionally `vx,vy,vz`, SI, header line,
+    /// `#` comments); a relative path is relative to the pipeline file.
+    File(PathBuf),
+    /// Particles given inline: `(x, y, z, r)` or `(x, y, z, r, vx, vy, vz)`, SI.
+    Particles(Vec<ParticleRow>),
+}
+
+/// One explicit particle: position, radius, optional velocity (SI).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ParticleRow {
+    /// Position (m) and radius (m), at rest.
+    AtRest(f64, f64, f64, f64),
+    /// Position (m), radius (m) and velocity (m/s).
+    Moving(f64, f64, f64, f64, f64, f64, f64),
+}
+
+/// Particle radius distributions, all in metres.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum RadiusDistribution {
+    /// Every particle has radius `r`.
+    Constant(f64),
+    /// Uniform between `min` and `max`.
+    Uniform { min: f64, max: f64 },
+    /// Normal with `mean` and `std_dev`, truncated to [`min`, `max`].
+    Normal { mean: f64, std_dev: f64, min: f64, max: f64 },
+    /// Log-normal with `median` and log-space `sigma`, truncated to [`min`, `max`].
+    LogNormal { median: f64, sigma: f64, min: f64, max: f64 },
+    /// Sieve classes `(radius, volume_fraction)`; fractions are normalised.
+    Sieve(Vec<(f64, f64)>),
+}
+
+/// What holds the particles.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Container {
+    /// Rigid frictionless cylinder along z through the origin, bottom punch at z = 0,
+    /// pressure-controlled top punch. `diameter` in m.
+    Die { diameter: f64 },
+    /// Periodic box spanning [0, lx) × [0, ly) × [0, lz), m.
+    PeriodicBox { size: (f64, f64, f64) },
+    /// No walls.
+    Open,
+}
+
+/// Time integration (central differences with mass scaling).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Integrator {
+    /// How the time step is chosen.
+    pub time_step: TimeStep,
+    /// Mass (density) scaling factor S: inertia m·S, gravity unscaled. Default 1.
+    #[serde(default = "default_mass_scaling")]
+    pub mass_scaling: f64,
+}
+
+fn default_mass_scaling() -> f64 {
+    1.0
+}
+
+/// Time-step choice.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum TimeStep {
+    /// `safety` × the critical step of the mass-scaled system (0 < safety ≤ 1).
+    Auto { safety: f64 },
+    /// A fixed step, s; refused when above the critical step.
+    Fixed(f64),
+}
+
+/// A process phase. `pressure` (Pa) and `temperature` (K) are the values reached linearly at
+/// the phase's end, starting from the current values; absent means hold.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Phase {
+    /// Fill the container with the powder and let it settle.
+    Filling {
+        /// `Pour` or `Contract(target_density: …)`.
+        method: FillMethod,
+        /// Integrator override for this phase.
+        #[serde(default)]
+        integrator: Option<Integrator>,
+        /// Final pressure, Pa (ignored while filling; kept for a uniform format).
+        #[serde(default)]
+        pressure: Option<f64>,
+        /// Final temperature, K.
+        #[serde(default)]
+        temperature: Option<f64>,
+    },
+    /// Cold compaction by the top punch.
+    Compaction(PhaseSpec),
+    /// Temperature ramp.
+    Heating(PhaseSpec),
+    /// Hold at temperature: neck growth and densification.
+    Sintering(PhaseSpec),
+    /// Temperature ramp down.
+    Cooling(PhaseSpec),
+    /// Pressure release.
+    Unloading(PhaseSpec),
+}
+
+/// The common settings of every phase except `Filling`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseSpec {
+    /// Process time of the phase, s (0 evaluates and records the state without stepping).
+    pub duration: f64,
+    /// Applied pressure reached at the phase's end, Pa. Absent: hold.
+    #[serde(default)]
+    pub pressure: Option<f64>,
+    /// Temperature reached at the phase's end, K. Absent: hold.
+    #[serde(default)]
+    pub temperature: Option<f64>,
+    /// Force one contact law (`"kelvin_voigt"` or `"sintering"`) instead of the
+    /// temperature rule. Absent: sintering law at or above `sintering_onset`.
+    #[serde(default)]
+    pub contact: Option<String>,
+    /// Integrator override for this phase.
+    #[serde(default)]
+    pub integrator: Option<Integrator>,
+    /// Gravity along −z, m/s² (acting on the unscaled mass). Absent: no gravity.
+    #[serde(default)]
+    pub gravity: Option<f64>,
+}
+
+/// How a `Filling` phase fills the container.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum FillMethod {
+    /// Random loose cloud above the die bottom, settled under gravity.
+    Pour,
+    /// Random loose cloud, walls contracted until the relative density reaches `target_density`.
+    Contract { target_density: f64 },
+}
+
+/// What is recorded and how often.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Record {
+    /// Process-time interval between `/process` samples, s. Default 10 s.
+    #[serde(default = "default_every")]
+    pub every: f64,
+    /// Process-time interval between particle snapshots, s. Default 60 s.
+    #[serde(default = "default_particles_every")]
+    pub particles_every: f64,
+    /// Write `NAME.rrd` (needs the Rerun recorder plugin). Default false.
+    #[serde(default)]
+    pub rerun: bool,
+    /// Write `NAME.mcap` (needs the MCAP recorder plugin). Default false.
+    #[serde(default)]
+    pub mcap: bool,
+    /// Write `NAME.csv`. Default true.
+    #[serde(default = "default_true")]
+    pub csv: bool,
+    /// Number of layers along the die axis for the stress fields. Default 8.
+    #[serde(default = "default_layers")]
+    pub layers: usize,
+    /// Number of rings across the die radius for the stress fields. Default 4.
+    #[serde(default = "default_rings")]
+    pub rings: usize,
+}
+
+fn default_every() -> f64 {
+    10.0
+}
+fn default_particles_every() -> f64 {
+    60.0
+}
+fn default_true() -> bool {
+    true
+}
+fn default_layers() -> usize {
+    8
+}
+fn default_rings() -> usize {
+    4
+}
+
+impl Default for Record {
+    fn default() -> Self {
+        Record {
+            every: default_every(),
+            particles_every: default_particles_every(),
+            rerun: false,
+            mcap: false,
+            csv: true,
+            layers: default_layers(),
+            rings: default_rings(),
+        }
+    }
+}
+
+impl Phase {
+    /// Lower-case phase name, as in recordings.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Phase::Filling { .. } => "filling",
+            Phase::Compaction(_) => "compaction",
+            Phase::Heating(_) => "heating",
+            Phase::Sintering(_) => "sintering",
+            Phase::Cooling(_) => "cooling",
+            Phase::Unloading(_) => "unloading",
+        }
+    }
+    /// The phase's common settings (`None` for `Filling`).
+    pub fn spec(&self) -> Option<&PhaseSpec> {
+        match self {
+            Phase::Filling { .. } => None,
+            Phase::Compaction(s)
+            | Phase::Heating(s)
+            | Phase::Sintering(s)
+            | Phase::Cooling(s)
+            | Phase::Unloading(s) => Some(s),
+        }
+    }
+    /// The phase's integrator override, if any.
+    pub fn integrator(&self) -> Option<Integrator> {
+        match self {
+            Phase::Filling { integrator, .. } => *integrator,
+            _ => self.spec().and_then(|s| s.integrator),
+        }
+    }
+}
+
+/// A pipeline with where it came from (for resolving relative paths and for messages).
+#[derive(Debug, Clone)]
+pub struct LoadedPipeline {
+    /// The validated pipeline.
+    pub pipeline: Pipeline,
+    /// The file it was read from (or the embedded default's name).
+    pub path: PathBuf,
+    /// The source text after `--set` overrides.
+    pub source: String,
+}
+
+/// Read, override and validate a pipeline file.
+pub fn load_pipeline(path: &Path, overrides: &[String]) -> Result<LoadedPipeline, InputError> {
+    let text = std::fs::read(path).map_err(|e| {
+        InputError::new(path, 0, 0, "", format!("cannot read the pipeline file: {e}"))
+    })?;
+    let text = String::from_utf8(text).map_err(|e| {
+        let (line, col) = crate::error::line_col(
+            &String::from_utf8_lossy(&e.as_bytes()[..e.utf8_error().valid_up_to()]),
+            e.utf8_error().valid_up_to(),
+        );
+        InputError::new(path, line, col, "", "the file is not valid UTF-8".to_string())
+    })?;
+    parse_pipeline(&text, path, overrides)
+}
+
+/// The embedded default pipeline with `--set` overrides.
+pub fn default_pipeline(overrides: &[String]) -> Result<LoadedPipeline, InputError> {
+    parse_pipeline(DEFAULT_PIPELINE, Path::new(DEFAULT_PIPELINE_PATH), overrides)
+}
+
+/// Parse pipeline text (from `path`, used in messages and to resolve relative files).
+pub fn parse_pipeline(
+    text: &str,
+    path: &Path,
+    overrides: &[String],
+) -> Result<LoadedPipeline, InputError> {
+    let mut source = text.to_string();
+    for o in overrides {
+        source = ron_edit::apply_override(&source, o).map_err(|m| {
+            InputError::new(path, 0, 0, o.split('=').next().unwrap_or(""), format!("--set {o}: {m}"))
+        })?;
+    }
+    let options = ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    let pipeline: Pipeline = options.from_str(&source).map_err(|e| {
+        let field = crate::error::field_from_ron_message(&e.code.to_string());
+        InputError::new(
+            path,
+            e.span.start.line,
+            e.span.start.col,
+            &field,
+            e.code.to_string(),
+        )
+    })?;
+    let loaded = LoadedPipeline { pipeline, path: path.to_path_buf(), source };
+    validate(&loaded)?;
+    Ok(loaded)
+}
+
+/// Semantic checks (SPEC §2): sizes and durations positive, temperatures above 0 K, ...
+fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
+    let p = &l.pipeline;
+    let err = |field: &str, msg: String| -> InputError {
+        let (line, col) = locate_field(&l.source, field);
+        InputError::new(&l.path, line, col, field, msg)
+    };
+    let positive = |field: &str, v: f64| -> Result<(), InputError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(err(field, format!("must be a positive finite number, got {v}")))
+        }
+    };
+    let non_negative = |field: &str, v: f64| -> Result<(), InputError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(err(field, format!("must be a finite number ≥ 0, got {v}")))
+        }
+    };
+    if p.name.trim().is_empty()
+        || p.name.contains(['/', '\\'])
+        || p.name.starts_with('.')
+    {
+        return Err(err("name", format!("must be a plain file stem, got {:?}", p.name)));
+    }
+    positive("initial_temperature", p.initial_temperature)?;
+    non_negative("initial_pressure", p.initial_pressure)?;
+    let m = &p.material;
+    positive("material.density", m.density)?;
+    positive("material.contact_stiffness", m.contact_stiffness)?;
+    non_negative("material.damping_ratio", m.damping_ratio)?;
+    if m.damping_ratio >= 1.0 {
+        return Err(err(
+            "material.damping_ratio",
+            format!("must be below 1 (critical damping), got {}", m.damping_ratio),
+        ));
+    }
+    non_negative("material.surface_energy", m.surface_energy)?;
+    positive("material.dihedral_angle", m.dihedral_angle)?;
+    if m.dihedral_angle > 180.0 {
+        return Err(err(
+            "material.dihedral_angle",
+            format!("must be in (0, 180] degrees, got {}", m.dihedral_angle),
+        ));
+    }
+    positive("material.atomic_volume", m.atomic_volume)?;
+    match m.boundary_diffusion {
+        Diffusion::Constant(v) => non_negative("material.boundary_diffusion", v)?,
+        Diffusion::Arrhenius { value, at, activation_energy } => {
+            non_negative("material.boundary_diffusion.value", value)?;
+            positive("material.boundary_diffusion.at", at)?;
+            non_negative("material.boundary_diffusion.activation_energy", activation_energy)?;
+        }
+    }
+    positive("material.sintering_onset", m.sintering_onset)?;
+    positive("material.min_neck_radius", m.min_neck_radius)?;
+    if m.min_neck_radius >= 1.0 {
+        return Err(err(
+            "material.min_neck_radius",
+            format!("is a fraction of R* and must be below 1, got {}", m.min_neck_radius),
+        ));
+    }
+    match &p.powder {
+        Powder::Powder { count, radius } => {
+            if *count == 0 {
+                return Err(err("powder.count", "must be at least 1".into()));
+            }
+            if *count > crate::powder::MAX_PARTICLES {
+                return Err(err(
+                    "powder.count",
+                    format!(
+                        "{count} particles exceed this build's limit of {}",
+                        crate::powder::MAX_PARTICLES
+                    ),
+                ));
+            }
+            validate_radius(radius, &err)?;
+        }
+        Powder::File(_) | Powder::Particles(_) => {}
+    }
+    match &p.container {
+        Container::Die { diameter } => positive("container.diameter", *diameter)?,
+        Container::PeriodicBox { size } => {
+            for v in [size.0, size.1, size.2] {
+                positive("container.size", v)?;
+            }
+        }
+        Container::Open => {}
+    }
+    validate_integrator(&p.integrator, "integrator", &err)?;
+    if p.phases.is_empty() {
+        return Err(err("phases", "needs at least one phase".into()));
+    }
+    for (k, ph) in p.phases.iter().enumerate() {
+        let base = format!("phases.{k}");
+        if let Some(i) = ph.integrator() {
+            validate_integrator(&i, &format!("{base}.integrator"), &err)?;
+        }
+        match ph {
+            Phase::Filling { method, .. } => {
+                if k != 0 {
+                    return Err(err(&base, "Filling must be the first phase".into()));
+                }
+                if let FillMethod::Contract { target_density } = method {
+                    if !(target_density.is_finite() && *target_density > 0.0 && *target_density < 0.74)
+                    {
+                        return Err(err(
+                            &format!("{base}.method.target_density"),
+                            format!("must be in (0, 0.74), got {target_density}"),
+                        ));
+                    }
+                    if matches!(p.container, Container::Open) {
+                        return Err(err(
+                            &format!("{base}.method"),
+                            "Contract needs walls: use a Die or a PeriodicBox container".into(),
+                        ));
+                    }
+                } else if !matches!(p.container, Container::Die { .. }) {
+                    return Err(err(
+                        &format!("{base}.method"),
+                        "Pour needs a Die container (a floor to pour onto)".into(),
+                    ));
+                }
+                if matches!(p.powder, Powder::File(_) | Powder::Particles(_)) {
+                    return Err(err(
+                        &format!("{base}"),
+                        "Filling generates the packing: it needs a generated Powder(count:, radius:)"
+                            .into(),
+                    ));
+                }
+            }
+            _ => {
+                let s = ph.spec().expect("non-filling phase has a spec");
+                non_negative(&format!("{base}.duration"), s.duration)?;
+                if let Some(pr) = s.pressure {
+                    non_negative(&format!("{base}.pressure"), pr)?;
+                    if pr > 0.0 && !matches!(p.container, Container::Die { .. }) {
+                        return Err(err(
+                            &format!("{base}.pressure"),
+                            "a punch pressure needs a Die container".into(),
+                        ));
+                    }
+                }
+                if let Some(t) = s.temperature {
+                    positive(&format!("{base}.temperature"), t)?;
+                }
+                if let Some(g) = s.gravity {
+                    positive(&format!("{base}.gravity"), g)?;
+                }
+                if let Some(c) = &s.contact {
+                    if crate::contact::LawChoice::from_name(c).is_none() {
+                        return Err(err(
+                            &format!("{base}.contact"),
+                            format!(
+                                "unknown contact law {c:?}; registered laws: {}",
+                                crate::contact::LAW_NAMES.join(", ")
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    positive("record.every", p.record.every)?;
+    positive("record.particles_every", p.record.particles_every)?;
+    if p.record.layers == 0 || p.record.rings == 0 {
+        return Err(err("record.layers", "layers and rings must be at least 1".into()));
+    }
+    Ok(())
+}
+
+fn validate_radius(
+    r: &RadiusDistribution,
+    err: &dyn Fn(&str, String) -> InputError,
+) -> Result<(), InputError> {
+    let ok = |v: f64| v.is_finite() && v > 0.0;
+    let bad = |field: &str, msg: &str| Err(err(field, msg.to_string()));
+    match r {
+        RadiusDistribution::Constant(v) if !ok(*v) => bad("powder.radius", "must be positive"),
+        RadiusDistribution::Uniform { min, max } if !(ok(*min) && ok(*max) && min <= max) => {
+            bad("powder.radius", "needs 0 < min ≤ max")
+        }
+        RadiusDistribution::Normal { mean, std_dev, min, max }
+            if !(ok(*mean) && std_dev.is_finite() && *std_dev >= 0.0 && ok(*min) && ok(*max) && min <= max) =>
+        {
+            bad("powder.radius", "needs mean > 0, std_dev ≥ 0 and 0 < min ≤ max")
+        }
+        RadiusDistribution::LogNormal { median, sigma, min, max }
+            if !(ok(*median) && sigma.is_finite() && *sigma >= 0.0 && ok(*min) && ok(*max) && min <= max) =>
+        {
+            bad("powder.radius", "needs median > 0, sigma ≥ 0 and 0 < min ≤ max")
+        }
+        RadiusDistribution::Sieve(classes)
+            if classes.is_empty()
+                || classes.iter().any(|(r, f)| !ok(*r) || !(f.is_finite() && *f >= 0.0))
+                || classes.iter().map(|c| c.1).sum::<f64>() <= 0.0 =>
+        {
+            bad("powder.radius", "needs classes of positive radius with fractions ≥ 0 summing above 0")
+        }
+        _ => Ok(()),
+    }
+}
+
+fn validate_integrator(
+    i: &Integrator,
+    base: &str,
+    err: &dyn Fn(&str, String) -> InputError,
+) -> Result<(), InputError> {
+    if !(i.mass_scaling.is_finite() && i.mass_scaling >= 1.0) {
+        return Err(err(
+            &format!("{base}.mass_scaling"),
+            format!("must be a finite number ≥ 1, got {}", i.mass_scaling),
+        ));
+    }
+    match i.time_step {
+        TimeStep::Auto { safety } if !(safety.is_finite() && safety > 0.0 && safety <= 1.0) => Err(
+            err(&format!("{base}.time_step.safety"), format!("must be in (0, 1], got {safety}")),
+        ),
+        TimeStep::Fixed(dt) if !(dt.is_finite() && dt > 0.0) => Err(err(
+            &format!("{base}.time_step"),
+            format!("a fixed step must be positive, got {dt}"),
+        )),
+        _ => Ok(()),
+    }
+}

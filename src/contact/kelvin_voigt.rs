@@ -1,0 +1,51 @@
+//! The compaction contact: Kelvin–Voigt spring and dashpot in parallel, no tension (eq. 3–10).
+
+use super::{ContactLaw, ContactState, LawContext, PairGeometry};
+
+/// Kelvin–Voigt compaction law.
+///
+/// `F = k_n (u − u_0) + c_n u̇` (eq. 3, 4, 7), clamped at zero so the total force is never
+/// attractive (eq. 6 as SPEC §1 reads it): the dashpot cannot pull separating spheres together.
+/// `c_n = ζ C_cr`, `C_cr = 2 √(m_i m_j k_n / (m_i + m_j))` (eq. 9, 10) with the scaled masses.
+/// `u_0` is the permanent overlap a contact kept from sintering (0 for a fresh contact).
+/// A bonded neck (see [`super::sintering`]) stays an elastic bond `F = k_n (u − u_0)` that
+/// may carry tension, under either law.
+#[derive(Debug, Clone, Copy)]
+pub struct KelvinVoigt {
+    /// Contact stiffness k_n, N/m.
+    pub stiffness: f64,
+    /// Damping ratio ζ.
+    pub damping_ratio: f64,
+}
+
+impl KelvinVoigt {
+    /// Damping coefficient c_n = ζ · 2 √(m* k_n) (eq. 9, 10), kg/s.
+    #[inline]
+    pub fn damping(&self, reduced_mass: f64) -> f64 {
+        self.damping_ratio * 2.0 * (reduced_mass * self.stiffness).sqrt()
+    }
+}
+
+impl ContactLaw for KelvinVoigt {
+    const NAME: &'static str = "kelvin_voigt";
+
+    fn new(ctx: &LawContext) -> Self {
+        KelvinVoigt {
+            stiffness: ctx.material.contact_stiffness,
+            damping_ratio: ctx.material.damping_ratio,
+        }
+    }
+
+    #[inline]
+    fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
+        let elastic = self.stiffness * (g.overlap - s.rest_overlap);
+        if COMMIT {
+            s.prev_overlap = g.overlap;
+            s.touching = true;
+        }
+        if s.bonded {
+            return elastic;
+        }
+        (elastic + self.damping(g.reduced_mass) * g.approach_rate).max(0.0)
+    }
+}

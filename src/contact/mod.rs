@@ -1,0 +1,122 @@
+//! Contact laws: the normal force between two particles (and a particle and a wall).
+//!
+//! A contact law is one file implementing [`ContactLaw`] and one line in [`contact_laws!`]
+//! below, which registers it under the name pipelines use (`contact: "kelvin_voigt"`).
+//! The force loop is generic over the law, so there is no dynamic dispatch per contact.
+//!
+//! | name | file | model |
+//! |---|---|---|
+//! | `kelvin_voigt` | [`kelvin_voigt`] | compaction: spring + dashpot, no tension (eq. 3–10) |
+//! | `sintering` | [`sintering`] | driving force ∥ Maxwell element, neck growth (eq. 11–18) |
+//!
+//! Sign conventions: the overlap `u = r_i + r_j − d_ij` is positive when the spheres overlap
+//! (the paper's `u_rn` of eq. 5 is `−u`), the approach rate `u̇` is positive when they move
+//! together (the paper's `v_rn` of eq. 8 with its sign reversed) and the normal force is
+//! positive when it pushes the spheres apart.
+
+pub mod kelvin_voigt;
+pub mod sintering;
+
+use crate::config::Material;
+
+/// History of one contact, shared by all laws so a contact can change law without losing it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactState {
+    /// Overlap at the previous committed step, m (for the Maxwell update).
+    pub prev_overlap: f64,
+    /// Permanent (viscous) overlap accumulated by sintering, m: the spring of either law acts
+    /// on `u − rest_overlap`.
+    pub rest_overlap: f64,
+    /// The neck reached its equilibrium size and is now an elastic bond (carries tension).
+    pub bonded: bool,
+    /// The contact existed at the previous committed step.
+    pub touching: bool,
+}
+
+/// What a law needs to know about one contact in one step.
+#[derive(Debug, Clone, Copy)]
+pub struct PairGeometry {
+    /// Overlap u, m (positive when overlapping).
+    pub overlap: f64,
+    /// Approach rate u̇, m/s (positive when closing).
+    pub approach_rate: f64,
+    /// Effective radius R* = r_i r_j / (r_i + r_j), m (for a wall: the particle radius).
+    pub r_star: f64,
+    /// Smaller radius, m.
+    pub r_min: f64,
+    /// Reduced scaled mass m_i m_j / (m_i + m_j) × S, kg (for a wall: m_i S).
+    pub reduced_mass: f64,
+    /// Step over which the history advances, s.
+    pub dt: f64,
+}
+
+/// Conditions shared by every contact in a step.
+#[derive(Debug, Clone, Copy)]
+pub struct LawContext<'a> {
+    /// The material.
+    pub material: &'a Material,
+    /// Specimen temperature, K.
+    pub temperature: f64,
+}
+
+/// A normal contact law.
+pub trait ContactLaw: Sync + Send + Sized {
+    /// The name pipelines use.
+    const NAME: &'static str;
+    /// The law's parameters for this step.
+    fn new(ctx: &LawContext) -> Self;
+    /// Normal force (positive = repulsive), N. With `COMMIT` the contact's history advances
+    /// over `g.dt`; without it the call only evaluates the force the next step would produce.
+    fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64;
+}
+
+/// Something to do with whichever law is selected (monomorphised per law).
+pub trait LawVisitor {
+    /// The result.
+    type Output;
+    /// Called with the selected law.
+    fn visit<L: ContactLaw>(self, law: L) -> Self::Output;
+}
+
+macro_rules! contact_laws {
+    ($($variant:ident => $ty:ty),* $(,)?) => {
+        /// The registered contact laws.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum LawChoice { $(#[doc = concat!("`", stringify!($ty), "`")] $variant),* }
+
+        /// Names of the registered laws, as pipelines spell them.
+        pub const LAW_NAMES: &[&str] = &[$(<$ty as ContactLaw>::NAME),*];
+
+        impl LawChoice {
+            /// The law registered under `name`.
+            pub fn from_name(name: &str) -> Option<Self> {
+                $(if name == <$ty as ContactLaw>::NAME { return Some(LawChoice::$variant); })*
+                None
+            }
+            /// The law's registered name.
+            pub fn name(self) -> &'static str {
+                match self { $(LawChoice::$variant => <$ty as ContactLaw>::NAME),* }
+            }
+            /// Build the selected law for this step and hand it to `visitor`.
+            pub fn visit<V: LawVisitor>(self, ctx: &LawContext, visitor: V) -> V::Output {
+                match self { $(LawChoice::$variant => visitor.visit(<$ty>::new(ctx))),* }
+            }
+        }
+    };
+}
+
+contact_laws! {
+    KelvinVoigt => kelvin_voigt::KelvinVoigt,
+    Sintering => sintering::Sintering,
+}
+
+impl LawChoice {
+    /// The default rule (SPEC §1): sintering at or above the onset temperature, compaction below.
+    pub fn for_temperature(material: &Material, temperature: f64) -> Self {
+        if temperature >= material.sintering_onset {
+            LawChoice::Sintering
+        } else {
+            LawChoice::KelvinVoigt
+        }
+    }
+}

@@ -1,0 +1,125 @@
+//! The sintering contact: driving force in parallel with a Maxwell element (eq. 11–18).
+
+use super::{ContactLaw, ContactState, LawContext, PairGeometry};
+use crate::config::Material;
+
+/// Boltzmann constant k, J/K (eq. 18).
+pub const BOLTZMANN: f64 = 1.380_649e-23;
+
+/// Viscoelastic sintering law of Nosewicz et al. (2013).
+///
+/// * Maxwell element: spring `k_n` in series with dashpot `η`; the spring force
+///   `F_e = k_n (u − u_v)` obeys `u̇ = Ḟ_e / k_n + F_e / η` (eq. 11–15), `u_v` being the
+///   viscous overlap (stored as `rest_overlap`). Over a step with constant approach rate
+///   `u̇ = Δu/Δt` it is integrated exactly:
+///   `F_e(t+Δt) = F_e(t) e^{−Δt/τ} + η u̇ (1 − e^{−Δt/τ})`, `τ = η / k_n`, stable for any `η`.
+/// * Driving force `F_sint = π γ_s [4 r (1 − cos Ψ/2) + a sin Ψ/2]` (eq. 16) with `r = 2 R*`,
+///   pulling the spheres together: the total normal force is `F_e − F_sint`.
+/// * Viscosity `η = π a⁴ / (8 D_b)` (eq. 17), `D_b = D_g δ_g Ω / (k T)` (eq. 18).
+/// * Neck radius from the overlap, `a² = 4 R* u`, floored at `a_min = min_neck_radius · R*`.
+///   When it reaches `a_eq = r_min sin(Ψ/2)` the neck has its equilibrium shape: driving force
+///   and flow stop and the contact becomes an elastic bond `F = k_n (u − u_0)` with `u_0`
+///   chosen so the force is continuous at that instant; a bond may carry tension.
+/// * A contact that separates (`u ≤ 0`) loses its neck.
+#[derive(Debug, Clone, Copy)]
+pub struct Sintering {
+    /// k_n, N/m.
+    pub stiffness: f64,
+    /// π γ_s, N/m.
+    pi_gamma: f64,
+    /// sin(Ψ/2).
+    sin_half: f64,
+    /// 1 − cos(Ψ/2).
+    one_minus_cos_half: f64,
+    /// π / (8 D_b), s/m⁴·N (so that η = a⁴ · this).
+    eta_per_a4: f64,
+    /// a_min / R*.
+    min_neck_fraction: f64,
+}
+
+/// Effective grain-boundary diffusion coefficient D_b = D_g δ_g Ω / (k T) (eq. 18), m⁵/(J s).
+pub fn effective_diffusion(material: &Material, temperature: f64) -> f64 {
+    material.boundary_diffusion.at(temperature) * material.atomic_volume / (BOLTZMANN * temperature)
+}
+
+impl Sintering {
+    /// Equilibrium neck radius a_eq = r_min sin(Ψ/2), m.
+    #[inline]
+    pub fn equilibrium_neck(&self, r_min: f64) -> f64 {
+        r_min * self.sin_half
+    }
+    /// Neck radius for overlap `u` (m): √(4 R* u), floored at a_min and capped at a_eq.
+    #[inline]
+    pub fn neck_radius(&self, overlap: f64, r_star: f64, r_min: f64) -> f64 {
+        (4.0 * r_star * overlap.max(0.0))
+            .sqrt()
+            .max(self.min_neck_fraction * r_star)
+            .min(self.equilibrium_neck(r_min))
+    }
+    /// Sintering driving force F_sint (eq. 16) with r = 2R*, N.
+    #[inline]
+    pub fn driving_force(&self, neck: f64, r_star: f64) -> f64 {
+        self.pi_gamma * (4.0 * 2.0 * r_star * self.one_minus_cos_half + neck * self.sin_half)
+    }
+    /// Viscosity η = π a⁴ / (8 D_b) (eq. 17), N s/m; infinite when there is no diffusion.
+    #[inline]
+    pub fn viscosity(&self, neck: f64) -> f64 {
+        let a2 = neck * neck;
+        a2 * a2 * self.eta_per_a4
+    }
+}
+
+impl ContactLaw for Sintering {
+    const NAME: &'static str = "sintering";
+
+    fn new(ctx: &LawContext) -> Self {
+        let m = ctx.material;
+        let half = (m.dihedral_angle / 2.0).to_radians();
+        let db = effective_diffusion(m, ctx.temperature);
+        Sintering {
+            stiffness: m.contact_stiffness,
+            pi_gamma: std::f64::consts::PI * m.surface_energy,
+            sin_half: half.sin(),
+            one_minus_cos_half: 1.0 - half.cos(),
+            eta_per_a4: if db > 0.0 { std::f64::consts::PI / (8.0 * db) } else { f64::INFINITY },
+            min_neck_fraction: m.min_neck_radius,
+        }
+    }
+
+    #[inline]
+    fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
+        let k = self.stiffness;
+        if s.bonded {
+            if COMMIT {
+                s.prev_overlap = g.overlap;
+            }
+            return k * (g.overlap - s.rest_overlap);
+        }
+        // a contact new in this step starts as a neck of its current overlap
+        let prev = if s.touching { s.prev_overlap } else { g.overlap };
+        let neck = self.neck_radius(g.overlap, g.r_star, g.r_min);
+        let eta = self.viscosity(neck);
+        let spring_before = k * (prev - s.rest_overlap);
+        let du = g.overlap - prev;
+        let spring = if g.dt > 0.0 && eta.is_finite() {
+            // exact Maxwell update for a constant approach rate over the step (eq. 15)
+            let x = g.dt * k / eta;
+            let decay = (-x).exp();
+            spring_before * decay + eta * (du / g.dt) * (-(-x).exp_m1())
+        } else {
+            spring_before + k * du
+        };
+        let total = spring - self.driving_force(neck, g.r_star);
+        if COMMIT {
+            s.rest_overlap = g.overlap - spring / k;
+            s.prev_overlap = g.overlap;
+            s.touching = true;
+            if neck >= self.equilibrium_neck(g.r_min) {
+                // equilibrium shape reached: elastic bond, force continuous
+                s.bonded = true;
+                s.rest_overlap = g.overlap - total / k;
+            }
+        }
+        total
+    }
+}

@@ -1,0 +1,141 @@
+//! Containers: the die with its punches, the periodic box, open space; and the control law of
+//! the pressure-controlled top punch.
+
+use crate::forces::{DieGeometry, WallTally};
+use crate::math::Vec3;
+use crate::neighbour::PeriodicSpace;
+use bevy_ecs::prelude::*;
+
+/// What holds the particles (a resource).
+#[derive(Resource, Debug, Clone)]
+pub enum Walls {
+    /// Rigid frictionless cylindrical die along z, bottom punch at z = 0, top punch moving.
+    Die(DieState),
+    /// Periodic box, minimum-image contacts, no walls.
+    Periodic(PeriodicSpace),
+    /// No walls.
+    Open,
+}
+
+impl Walls {
+    /// Whether the container is a die.
+    pub fn is_die(&self) -> bool {
+        matches!(self, Walls::Die(_))
+    }
+    /// Specimen volume, m³ (die: π D²/4 · H; box: its volume; open: `None`).
+    pub fn volume(&self) -> Option<f64> {
+        match self {
+            Walls::Die(d) => Some(d.area() * d.geometry.top),
+            Walls::Periodic(p) => Some(p.size.x * p.size.y * p.size.z),
+            Walls::Open => None,
+        }
+    }
+}
+
+/// The die and its top punch.
+#[derive(Debug, Clone)]
+pub struct DieState {
+    /// Radius, top punch height and velocity.
+    pub geometry: DieGeometry,
+    /// The top punch's controller.
+    pub servo: PunchServo,
+    /// Wall sums of the last force pass.
+    pub last: WallTally,
+}
+
+impl DieState {
+    /// Die cross-section π D²/4, m².
+    pub fn area(&self) -> f64 {
+        std::f64::consts::PI * self.geometry.radius * self.geometry.radius
+    }
+}
+
+/// Controller of the pressure-controlled top punch.
+///
+/// The punch is moved kinematically by a proportional–integral servo on the force error
+/// `e = F_c − F_a` (measured contact force on the punch minus the applied force `p·A`), with a
+/// feed-forward of the pressure ramp:
+///
+/// `v = −(dF_a/dt)/K + G (e + (1/T_i) ∫ e dt)`, `G = 1/(τ K)`, `T_i = 4τ`,
+///
+/// where `K = M A / H` estimates the axial stiffness of the specimen from the constrained
+/// modulus of a random packing of linear springs, `M = 3 Z φ k_n / (10 π r̄)` (with the current
+/// coordination `Z` and density `φ`), and `τ` is the period `4H/c` of the specimen's lowest
+/// axial mode for a dense packing (`Z = 6`, `φ = 0.6`, `c = √(M/(φ ρ S))`). The servo is
+/// therefore slower than the specimen's own dynamics (so the punch settles instead of ringing at
+/// a hold) and the PI pair (`T_i = 4τ`, critically damped) tracks ramps and creep without lag.
+/// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active.
+#[derive(Debug, Clone, Default)]
+pub struct PunchServo {
+    /// ∫ e dt, N s.
+    pub integral: f64,
+}
+
+/// Inputs of one servo update.
+#[derive(Debug, Clone, Copy)]
+pub struct ServoInput {
+    /// Measured force of the particles on the top punch, N.
+    pub contact_force: f64,
+    /// Applied pressure, Pa, and its rate, Pa/s.
+    pub pressure: f64,
+    /// Rate of the applied pressure, Pa/s.
+    pub pressure_rate: f64,
+    /// Current coordination number (particle contacts per particle).
+    pub coordination: f64,
+    /// Σ V_p, m³.
+    pub solid_volume: f64,
+    /// Mean radius, m.
+    pub mean_radius: f64,
+    /// k_n, N/m.
+    pub stiffness: f64,
+    /// ρ, kg/m³.
+    pub density: f64,
+    /// Mass scaling S.
+    pub mass_scaling: f64,
+    /// Time step, s.
+    pub dt: f64,
+}
+
+impl PunchServo {
+    /// Constrained modulus of a random packing of linear springs, Pa.
+    fn modulus(z: f64, phi: f64, k: f64, r: f64) -> f64 {
+        3.0 * z * phi * k / (10.0 * std::f64::consts::PI * r)
+    }
+
+    /// Servo time constant τ for a die of cross-section `area` and height `h`, s.
+    pub fn time_constant(inp: &ServoInput, h: f64) -> f64 {
+        let m_dense = Self::modulus(6.0, 0.6, inp.stiffness, inp.mean_radius);
+        let c = (m_dense / (0.6 * inp.density * inp.mass_scaling)).sqrt();
+        4.0 * h / c
+    }
+
+    /// New punch velocity (m/s, positive up) for this step.
+    pub fn velocity(&mut self, inp: &ServoInput, area: f64, h: f64) -> f64 {
+        let phi = (inp.solid_volume / (area * h)).clamp(0.05, 0.95);
+        let modulus = Self::modulus(inp.coordination.max(0.5), phi, inp.stiffness, inp.mean_radius);
+        let k = modulus * area / h;
+        let tau = Self::time_constant(inp, h);
+        let gain = 1.0 / (tau * k);
+        let error = inp.contact_force - inp.pressure * area;
+        let feed_forward = -inp.pressure_rate * area / k;
+        let v_max = 0.05 * h / tau;
+        let v = feed_forward + gain * (error + self.integral / (4.0 * tau));
+        if v.abs() < v_max {
+            self.integral += error * inp.dt;
+            v
+        } else {
+            v.clamp(-v_max, v_max)
+        }
+    }
+}
+
+/// Whether a position lies outside the container by more than `margin` (m).
+pub fn outside(walls: &Walls, x: &Vec3, margin: f64) -> bool {
+    match walls {
+        Walls::Die(d) => {
+            let g = &d.geometry;
+            (x.x * x.x + x.y * x.y).sqrt() > g.radius + margin || x.z < -margin || x.z > g.top + margin
+        }
+        Walls::Periodic(_) | Walls::Open => false,
+    }
+}

@@ -1,0 +1,185 @@
+//! The force loop: particle–particle contacts (generic over the contact law and the space)
+//! and particle–wall contacts of the die.
+
+use crate::contact::{ContactLaw, ContactState, PairGeometry};
+use crate::neighbour::ContactList;
+use crate::contact::kelvin_voigt::KelvinVoigt;
+use crate::math::Vec3;
+use crate::neighbour::Space;
+
+/// Structure-of-arrays view of the particles that the force loop reads (Avian's "solver
+/// bodies"): copied from the ECS components at the start of every step.
+#[derive(bevy_ecs::prelude::Resource, Debug, Default, Clone)]
+pub struct SolverBodies {
+    /// Positions, m.
+    pub x: Vec<Vec3>,
+    /// Velocities, m/s.
+    pub v: Vec<Vec3>,
+    /// Forces accumulated in this step, N.
+    pub f: Vec<Vec3>,
+    /// Radii, m.
+    pub r: Vec<f64>,
+    /// Physical masses, kg.
+    pub m: Vec<f64>,
+}
+
+/// Counts from one pass of the pair loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PairTally {
+    /// Pairs touching or bonded.
+    pub contacts: usize,
+    /// Largest overlap relative to the smaller radius.
+    pub max_relative_overlap: f64,
+}
+
+/// Particle–particle forces of every candidate pair, added into `f`.
+#[inline(never)]
+pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    bodies: &SolverBodies,
+    f: &mut [Vec3],
+    contacts: &mut ContactList,
+    mass_scaling: f64,
+    dt: f64,
+) -> PairTally {
+    let mut tally = PairTally::default();
+    let ContactList { pairs, state, force, .. } = contacts;
+    for ((&(i, j), s), fk) in pairs.iter().zip(state.iter_mut()).zip(force.iter_mut()) {
+        let (i, j) = (i as usize, j as usize);
+        let d = space.delta(&bodies.x[i], &bodies.x[j]);
+        let (ri, rj) = (bodies.r[i], bodies.r[j]);
+        let sum = ri + rj;
+        let dist2 = d.norm_squared();
+        if dist2 >= sum * sum {
+            // apart: no force, and a neck or history is lost
+            if COMMIT && s.touching {
+                *s = ContactState::default();
+            }
+            *fk = 0.0;
+            continue;
+        }
+        let dist = dist2.sqrt();
+        let n = d / dist;
+        let (mi, mj) = (bodies.m[i], bodies.m[j]);
+        let g = PairGeometry {
+            overlap: sum - dist,
+            approach_rate: (bodies.v[i] - bodies.v[j]).dot(&n),
+            r_star: ri * rj / sum,
+            r_min: ri.min(rj),
+            reduced_mass: mi * mj / (mi + mj) * mass_scaling,
+            dt,
+        };
+        let fn_ = law.normal_force::<COMMIT>(&g, s);
+        *fk = fn_;
+        let fv = n * fn_;
+        f[i] -= fv;
+        f[j] += fv;
+        tally.contacts += 1;
+        tally.max_relative_overlap = tally.max_relative_overlap.max(g.overlap / g.r_min);
+    }
+    tally
+}
+
+/// Which wall a particle touches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WallKind {
+    /// The cylindrical die wall.
+    Die,
+    /// The fixed bottom punch (z = 0).
+    Bottom,
+    /// The moving top punch.
+    Top,
+}
+
+/// The die geometry a wall contact needs.
+#[derive(Debug, Clone, Copy)]
+pub struct DieGeometry {
+    /// Die radius, m.
+    pub radius: f64,
+    /// Height of the top punch, m (bottom punch at 0).
+    pub top: f64,
+    /// Velocity of the top punch, m/s.
+    pub top_velocity: f64,
+}
+
+/// Visit every particle–wall contact of the die: `visit(i, wall, s, force_on_particle)`, where
+/// `s` is the vector from the centre to the contact point (for eq. 23). Wall contacts always use
+/// the compaction law (SPEC §1) with the wall as a body of infinite mass.
+#[inline]
+pub fn die_wall_contacts(
+    die: &DieGeometry,
+    law: &KelvinVoigt,
+    bodies: &SolverBodies,
+    mass_scaling: f64,
+    mut visit: impl FnMut(usize, WallKind, Vec3, Vec3),
+) {
+    let k = law.stiffness;
+    for i in 0..bodies.x.len() {
+        let (x, v, r) = (&bodies.x[i], &bodies.v[i], bodies.r[i]);
+        let c = law.damping(bodies.m[i] * mass_scaling);
+        // cylinder: outward normal (x, y)/ρ
+        let rho2 = x.x * x.x + x.y * x.y;
+        let reach = die.radius - r;
+        if rho2 > reach * reach {
+            let rho = rho2.sqrt();
+            let n = if rho > 0.0 { Vec3::new(x.x / rho, x.y / rho, 0.0) } else { Vec3::x() };
+            let u = rho + r - die.radius;
+            let f = (k * u + c * v.dot(&n)).max(0.0);
+            visit(i, WallKind::Die, n * (r - 0.5 * u), -n * f);
+        }
+        if x.z < r {
+            let u = r - x.z;
+            let f = (k * u - c * v.z).max(0.0);
+            visit(i, WallKind::Bottom, Vec3::new(0.0, 0.0, -(r - 0.5 * u)), Vec3::new(0.0, 0.0, f));
+        }
+        if x.z + r > die.top {
+            let u = x.z + r - die.top;
+            let f = (k * u + c * (v.z - die.top_velocity)).max(0.0);
+            visit(i, WallKind::Top, Vec3::new(0.0, 0.0, r - 0.5 * u), Vec3::new(0.0, 0.0, -f));
+        }
+    }
+}
+
+/// Sums over the die wall contacts of one pass.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WallTally {
+    /// Force the particles exert on the top punch, upwards, N.
+    pub top_force: f64,
+    /// Force the particles exert on the bottom punch, downwards, N.
+    pub bottom_force: f64,
+    /// Total normal force on the die wall, N.
+    pub die_force: f64,
+    /// Number of particles touching the top punch.
+    pub top_contacts: usize,
+    /// Number of wall contacts.
+    pub contacts: usize,
+    /// Largest wall overlap relative to the radius.
+    pub max_relative_overlap: f64,
+}
+
+/// Add the die wall forces into `f` and return their sums.
+pub fn die_wall_forces(
+    die: &DieGeometry,
+    law: &KelvinVoigt,
+    bodies: &SolverBodies,
+    f: &mut [Vec3],
+    mass_scaling: f64,
+) -> WallTally {
+    let mut t = WallTally::default();
+    die_wall_contacts(die, law, bodies, mass_scaling, |i, wall, s, fv| {
+        f[i] += fv;
+        t.contacts += 1;
+        let r = bodies.r[i];
+        t.max_relative_overlap = t.max_relative_overlap.max((r - s.norm()) * 2.0 / r);
+        match wall {
+            WallKind::Top => {
+                t.top_force -= fv.z;
+                t.top_contacts += 1;
+            }
+            WallKind::Bottom => t.bottom_force += fv.z,
+            WallKind::Die => t.die_force += fv.norm(),
+        }
+    });
+    t
+}

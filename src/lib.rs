@@ -1,0 +1,41 @@
+//! # sinterdem
+//!
+//! Discrete element simulation of powder metallurgy — die filling, cold compaction and
+//! pressure-assisted sintering — with macroscopic stresses by two-level averaging, after
+//! Rojek, Nosewicz et al., "Evaluation of macroscopic stresses in discrete element models of
+//! sintering processes" (equation numbers in the docs are that paper's).
+//!
+//! The world is a bevy ECS: particles are entities with [`components`]; one time step is the
+//! [`step::PhysicsStep`] schedule, a chain of [`step::StepSet`]s; process phases are bevy
+//! states, each a plugin registering only the systems it needs:
+//!
+//! | plugin | what it does |
+//! |---|---|
+//! | [`step::StepPlugin`] | the step: solver view, Verlet list, contact and wall forces, integration, measurement |
+//! | [`phases::filling::FillingPlugin`] | filling: deposition under gravity, contracting walls |
+//! | [`phases::pressing::PressingPlugin`] | compaction to unloading: pressure-controlled top punch |
+//!
+//! Contact laws live in [`contact`], one file each, registered by name.
+
+pub mod components;
+pub mod config;
+pub mod container;
+pub mod contact;
+pub mod error;
+pub mod forces;
+pub mod math;
+pub mod measure;
+pub mod neighbour;
+pub mod phases;
+pub mod powder;
+pub mod process;
+pub mod record;
+pub mod ron_edit;
+pub mod run;
+pub mod sim;
+pub mod step;
+pub mod units;
+
+pub use config::{LoadedPipeline, Pipeline, load_pipeline};
+pub use error::{Error, InputError, RunError};
+pub use sim::Simulation;

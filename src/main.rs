@@ -1,0 +1,128 @@
+//! The `sinterdem` command line (SPEC §3).
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sinterdem::config::{LoadedPipeline, default_pipeline, load_pipeline};
+use sinterdem::error::Error;
+use sinterdem::run::{RunOptions, check_report, run_pipeline, summary_table};
+use sinterdem::sim::{PhaseSummary, Progress};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "sinterdem", version, about = "DEM simulation of powder compaction and sintering")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a pipeline (no FILE: the embedded NiAl hot-pressing pipeline).
+    Run {
+        /// Pipeline file (RON).
+        file: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "recordings")]
+        out: PathBuf,
+        /// Override a field: PATH=VALUE (e.g. integrator.mass_scaling=1e11).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// No progress bar and no summary table.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Validate a pipeline and print the resolved run.
+    Check {
+        /// Pipeline file (RON).
+        file: Option<PathBuf>,
+        /// Override a field: PATH=VALUE.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+fn load(file: &Option<PathBuf>, set: &[String]) -> Result<LoadedPipeline, Error> {
+    Ok(match file {
+        Some(f) => load_pipeline(f, set)?,
+        None => default_pipeline(set)?,
+    })
+}
+
+struct Bar {
+    bar: Option<ProgressBar>,
+    start: std::time::Instant,
+}
+
+impl Progress for Bar {
+    fn update(&mut self, phase: &str, time: f64, done: u64, total: u64) {
+        if let Some(b) = &self.bar {
+            if phase == "filling" {
+                b.set_message(format!("filling (settling), step {done}"));
+            } else {
+                b.set_length(total);
+                b.set_position(done);
+                let rate = done as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+                b.set_message(format!("{phase}, t = {time:.1} s, {rate:.0} steps/s"));
+            }
+        }
+    }
+    fn phase_done(&mut self, s: &PhaseSummary) {
+        if let Some(b) = &self.bar {
+            b.println(format!(
+                "{:<11} done: relative density {:.4}, punch stress {:.2} MPa",
+                s.name,
+                s.last.relative_density,
+                s.last.punch_stress * 1e-6
+            ));
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let command = cli.command.unwrap_or(Command::Run {
+        file: None,
+        out: PathBuf::from("recordings"),
+        set: vec![],
+        quiet: false,
+    });
+    let result: Result<(), Error> = match command {
+        Command::Run { file, out, set, quiet } => (|| {
+            let loaded = load(&file, &set)?;
+            let show = !quiet && std::io::stderr().is_terminal();
+            let bar = show.then(|| {
+                let b = ProgressBar::new(1);
+                b.set_style(
+                    ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ETA {eta}")
+                        .expect("valid template"),
+                );
+                b
+            });
+            let mut progress = Bar { bar, start: std::time::Instant::now() };
+            let summary = run_pipeline(&loaded, &RunOptions { out_dir: out.clone(), quiet }, &mut progress);
+            if let Some(b) = &progress.bar {
+                b.finish_and_clear();
+            }
+            let summary = summary?;
+            if !quiet {
+                print!("{}", summary_table(&summary.phases));
+                println!("recordings in {}", out.display());
+            }
+            Ok(())
+        })(),
+        Command::Check { file, set } => (|| {
+            let loaded = load(&file, &set)?;
+            print!("{}", check_report(&loaded)?);
+            Ok(())
+        })(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}

@@ -1,0 +1,299 @@
+//! Contact detection: a cell list builds a Verlet list of candidate pairs within
+//! `r_i + r_j + skin`; it is rebuilt only when some particle has moved more than half the skin
+//! since the last build. Pairs are kept sorted by `(i, j)` so that contact history carries over
+//! a rebuild by a merge, without hashing.
+
+use crate::contact::ContactState;
+use crate::math::Vec3;
+use bevy_ecs::prelude::*;
+
+/// How distances are measured: plain space, or a periodic box (minimum image).
+pub trait Space: Sync {
+    /// Vector from `a` to `b`.
+    fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3;
+}
+
+/// Non-periodic space (die and open containers).
+#[derive(Debug, Clone, Copy)]
+pub struct FreeSpace;
+
+impl Space for FreeSpace {
+    #[inline(always)]
+    fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3 {
+        b - a
+    }
+}
+
+/// Periodic box [0, l) with minimum-image distances.
+#[derive(Debug, Clone, Copy)]
+pub struct PeriodicSpace {
+    /// Box size, m.
+    pub size: Vec3,
+    /// 1 / size.
+    pub inv: Vec3,
+}
+
+impl PeriodicSpace {
+    /// A periodic space of `size`.
+    pub fn new(size: Vec3) -> Self {
+        PeriodicSpace { size, inv: Vec3::new(1.0 / size.x, 1.0 / size.y, 1.0 / size.z) }
+    }
+}
+
+impl Space for PeriodicSpace {
+    #[inline(always)]
+    fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3 {
+        let mut d = b - a;
+        for k in 0..3 {
+            d[k] -= self.size[k] * (d[k] * self.inv[k]).round();
+        }
+        d
+    }
+}
+
+/// Candidate pairs with their contact history and last normal force.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct ContactList {
+    /// Pairs `(i, j)`, `i < j`, sorted.
+    pub pairs: Vec<(u32, u32)>,
+    /// History of each pair's contact.
+    pub state: Vec<ContactState>,
+    /// Normal force of each pair at the last evaluation, N (positive = repulsive).
+    pub force: Vec<f64>,
+    // scratch for rebuilds, kept to avoid re-allocation
+    new_pairs: Vec<(u32, u32)>,
+    new_state: Vec<ContactState>,
+}
+
+/// The Verlet list's bookkeeping.
+#[derive(Resource, Debug, Clone)]
+pub struct VerletList {
+    /// Skin distance, m.
+    pub skin: f64,
+    /// Positions at the last build.
+    pub reference: Vec<Vec3>,
+    /// Number of builds so far.
+    pub builds: u64,
+    /// Force a rebuild at the next check (after particles were moved by hand).
+    pub dirty: bool,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+impl VerletList {
+    /// A list with `skin` (m), built on first use.
+    pub fn new(skin: f64) -> Self {
+        VerletList {
+            skin,
+            reference: Vec::new(),
+            builds: 0,
+            dirty: true,
+            cell_start: Vec::new(),
+            cell_items: Vec::new(),
+            cell_of: Vec::new(),
+        }
+    }
+
+    /// Whether some particle moved more than half the skin since the last build.
+    pub fn needs_rebuild(&self, x: &[Vec3]) -> bool {
+        if self.dirty || self.reference.len() != x.len() {
+            return true;
+        }
+        let limit = 0.25 * self.skin * self.skin;
+        x.iter().zip(&self.reference).any(|(a, b)| (a - b).norm_squared() > limit)
+    }
+
+    /// Rebuild the candidate pairs from positions `x` and radii `r`, carrying history over.
+    /// `periodic` is the box size for a periodic container.
+    pub fn rebuild(&mut self, x: &[Vec3], r: &[f64], periodic: Option<Vec3>, contacts: &mut ContactList) {
+        let n = x.len();
+        self.builds += 1;
+        self.dirty = false;
+        self.reference.clear();
+        self.reference.extend_from_slice(x);
+        contacts.new_pairs.clear();
+        if n == 0 {
+            contacts.pairs.clear();
+            contacts.state.clear();
+            contacts.force.clear();
+            return;
+        }
+        let r_max = r.iter().cloned().fold(0.0, f64::max);
+        let reach = 2.0 * r_max + self.skin;
+        // grid
+        let (lo, ext) = match periodic {
+            Some(l) => (Vec3::zeros(), l),
+            None => {
+                let mut lo = x[0];
+                let mut hi = x[0];
+                for p in x {
+                    lo = lo.inf(p);
+                    hi = hi.sup(p);
+                }
+                (lo, (hi - lo).add_scalar(1e-12 + reach * 1e-9))
+            }
+        };
+        // cap the grid at ~8 cells per particle so a stray particle cannot blow up memory
+        let max_cells = (8 * n).max(27) as f64;
+        let mut cell = reach;
+        let cells_for = |c: f64| (0..3).map(|k| (ext[k] / c).floor().max(1.0)).product::<f64>();
+        while cells_for(cell) > max_cells {
+            cell *= 1.5;
+        }
+        let dims: [usize; 3] = [0, 1, 2].map(|k| ((ext[k] / cell).floor() as usize).max(1));
+        let ncell = dims[0] * dims[1] * dims[2];
+        let coord = |p: &Vec3, k: usize| -> usize {
+            let t = if periodic.is_some() {
+                (p[k] - lo[k]).rem_euclid(ext[k]) / ext[k]
+            } else {
+                (p[k] - lo[k]) / ext[k]
+            };
+            ((t * dims[k] as f64) as usize).min(dims[k] - 1)
+        };
+        self.cell_of.clear();
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for p in x {
+            let c = (coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2);
+            self.cell_of.push(c as u32);
+            self.cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(n, 0);
+        let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.cell_items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        // neighbour cell offsets along each axis, without duplicates when an axis is short
+        let offsets = |k: usize, c: usize| -> ([usize; 3], usize) {
+            let d = dims[k];
+            let mut out = [0usize; 3];
+            let mut m = 0;
+            for o in [-1isize, 0, 1] {
+                let q = c as isize + o;
+                let q = if periodic.is_some() {
+                    q.rem_euclid(d as isize)
+                } else if q < 0 || q >= d as isize {
+                    continue;
+                } else {
+                    q
+                } as usize;
+                if !out[..m].contains(&q) {
+                    out[m] = q;
+                    m += 1;
+                }
+            }
+            (out, m)
+        };
+        let space = periodic.map(PeriodicSpace::new);
+        let start_of_i = contacts.new_pairs.len();
+        let _ = start_of_i;
+        for i in 0..n {
+            let seg = contacts.new_pairs.len();
+            let p = &x[i];
+            let c = [coord(p, 0), coord(p, 1), coord(p, 2)];
+            let (ox, mx) = offsets(0, c[0]);
+            let (oy, my) = offsets(1, c[1]);
+            let (oz, mz) = offsets(2, c[2]);
+            for &cx in &ox[..mx] {
+                for &cy in &oy[..my] {
+                    for &cz in &oz[..mz] {
+                        let cc = (cx * dims[1] + cy) * dims[2] + cz;
+                        let (a, b) = (self.cell_start[cc] as usize, self.cell_start[cc + 1] as usize);
+                        for &j in &self.cell_items[a..b] {
+                            if (j as usize) <= i {
+                                continue;
+                            }
+                            let d = match &space {
+                                Some(s) => s.delta(p, &x[j as usize]),
+                                None => x[j as usize] - p,
+                            };
+                            let cut = r[i] + r[j as usize] + self.skin;
+                            if d.norm_squared() < cut * cut {
+                                contacts.new_pairs.push((i as u32, j));
+                            }
+                        }
+                    }
+                }
+            }
+            contacts.new_pairs[seg..].sort_unstable();
+        }
+        // carry history over by merging the two sorted lists
+        contacts.new_state.clear();
+        let mut k = 0;
+        for &pair in &contacts.new_pairs {
+            while k < contacts.pairs.len() && contacts.pairs[k] < pair {
+                k += 1;
+            }
+            if k < contacts.pairs.len() && contacts.pairs[k] == pair {
+                contacts.new_state.push(contacts.state[k]);
+            } else {
+                contacts.new_state.push(ContactState::default());
+            }
+        }
+        std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
+        std::mem::swap(&mut contacts.state, &mut contacts.new_state);
+        contacts.force.clear();
+        contacts.force.resize(contacts.pairs.len(), 0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(x: &[Vec3], r: &[f64], skin: f64, l: Option<Vec3>) -> Vec<(u32, u32)> {
+        let mut out = vec![];
+        for i in 0..x.len() {
+            for j in i + 1..x.len() {
+                let d = match l {
+                    Some(l) => PeriodicSpace::new(l).delta(&x[i], &x[j]),
+                    None => x[j] - x[i],
+                };
+                if d.norm() < r[i] + r[j] + skin {
+                    out.push((i as u32, j as u32));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn cell_list_finds_the_same_pairs_as_brute_force() {
+        let mut g = crate::powder::rng(5);
+        use rand::RngExt;
+        let n = 400;
+        let l = Vec3::new(20.0, 14.0, 9.0);
+        let x: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(g.random::<f64>() * l.x, g.random::<f64>() * l.y, g.random::<f64>() * l.z))
+            .collect();
+        let r: Vec<f64> = (0..n).map(|_| 0.5 + 0.5 * g.random::<f64>()).collect();
+        for periodic in [None, Some(l)] {
+            let mut v = VerletList::new(0.3);
+            let mut c = ContactList::default();
+            v.rebuild(&x, &r, periodic, &mut c);
+            assert_eq!(c.pairs, brute(&x, &r, 0.3, periodic), "periodic: {periodic:?}");
+        }
+    }
+
+    #[test]
+    fn rebuild_keeps_the_history_of_surviving_pairs() {
+        let x = vec![Vec3::zeros(), Vec3::new(1.9, 0.0, 0.0), Vec3::new(10.0, 0.0, 0.0)];
+        let r = vec![1.0; 3];
+        let mut v = VerletList::new(0.2);
+        let mut c = ContactList::default();
+        v.rebuild(&x, &r, None, &mut c);
+        assert_eq!(c.pairs, vec![(0, 1)]);
+        c.state[0].rest_overlap = 0.05;
+        let x2 = vec![Vec3::zeros(), Vec3::new(1.9, 0.0, 0.0), Vec3::new(3.5, 0.0, 0.0)];
+        v.rebuild(&x2, &r, None, &mut c);
+        assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
+        assert_eq!(c.state[0].rest_overlap, 0.05);
+        assert_eq!(c.state[1], ContactState::default());
+    }
+}

@@ -1,0 +1,122 @@
+//! The `run` and `check` commands as library functions (the binary is a thin shell over them).
+
+use crate::config::LoadedPipeline;
+use crate::error::{Error, InputError};
+use crate::record::Recorder;
+use crate::record::csv::CsvRecorder;
+use crate::sim::{PhaseSummary, Progress, RunSummary, Simulation};
+use crate::units::{duration, mpa, um};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Options of `sinterdem run`.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output directory (default `recordings/`).
+    pub out_dir: PathBuf,
+    /// No progress and no table.
+    pub quiet: bool,
+}
+
+/// Open the recorders the pipeline asks for, in `out_dir`.
+pub fn open_recorders(loaded: &LoadedPipeline, out_dir: &Path) -> Result<Vec<Box<dyn Recorder>>, Error> {
+    let p = &loaded.pipeline;
+    std::fs::create_dir_all(out_dir).map_err(|e| {
+        InputError::new(out_dir, 0, 0, "--out", format!("cannot create the output directory: {e}"))
+    })?;
+    let mut out: Vec<Box<dyn Recorder>> = Vec::new();
+    if p.record.csv {
+        let path = out_dir.join(format!("{}.csv", p.name));
+        let csv = CsvRecorder::create(&path)
+            .map_err(|e| InputError::new(&path, 0, 0, "--out", format!("cannot write: {e}")))?;
+        out.push(Box::new(csv));
+    }
+    Ok(out)
+}
+
+/// Build and run a pipeline, writing its recordings to `opts.out_dir`.
+pub fn run_pipeline(
+    loaded: &LoadedPipeline,
+    opts: &RunOptions,
+    progress: &mut dyn Progress,
+) -> Result<RunSummary, Error> {
+    let mut sim = Simulation::new(loaded)?;
+    let mut recorders = open_recorders(loaded, &opts.out_dir)?;
+    sim.run(&mut recorders, progress)
+}
+
+/// The per-phase summary table.
+pub fn summary_table(phases: &[PhaseSummary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<11} {:>10} {:>9} {:>10} {:>9} {:>9} {:>13} {:>11} {:>9} {:>8}",
+        "phase", "duration", "steps", "dt [s]", "S", "rel.dens", "punch stress", "height", "KE/E_el", "wall"
+    );
+    for p in phases {
+        let _ = writeln!(
+            s,
+            "{:<11} {:>10} {:>9} {:>10.3e} {:>9.1e} {:>9.4} {:>13} {:>11} {:>9.1e} {:>7.1}s",
+            p.name,
+            duration(p.duration),
+            p.steps,
+            p.plan.dt,
+            p.plan.mass_scaling,
+            p.last.relative_density,
+            mpa(p.last.punch_stress),
+            um(p.last.height),
+            p.max_energy_ratio,
+            p.wall_seconds
+        );
+        for w in &p.warnings {
+            let _ = writeln!(s, "  warning ({}): {w}", p.name);
+        }
+    }
+    s
+}
+
+/// What `sinterdem check` prints: the resolved run.
+pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
+    let mut sim = Simulation::new(loaded)?;
+    let p = &loaded.pipeline;
+    let n = sim.particle_count();
+    let mut s = String::new();
+    let _ = writeln!(s, "pipeline   {} ({})", p.name, loaded.path.display());
+    if !p.description.is_empty() {
+        let _ = writeln!(s, "           {}", p.description);
+    }
+    let _ = writeln!(s, "particles  {n}");
+    let _ = writeln!(s, "material   {} (k_n = {:.3e} N/m, ζ = {})", p.material.name, p.material.contact_stiffness, p.material.damping_ratio);
+    let _ = writeln!(s, "{:<11} {:>12} {:>12} {:>9} {:>10} {:>12}", "phase", "dt [s]", "critical [s]", "S", "duration", "steps");
+    let mut total_steps = 0u64;
+    for plan in &sim.plans {
+        let _ = writeln!(
+            s,
+            "{:<11} {:>12.4e} {:>12.4e} {:>9.1e} {:>10} {:>12}{}",
+            plan.name,
+            plan.dt,
+            plan.critical_dt,
+            plan.mass_scaling,
+            duration(plan.duration),
+            plan.steps,
+            if plan.name == "filling" { " (budget)" } else { "" }
+        );
+        total_steps += plan.steps;
+    }
+    // estimated run time from a short measured burst of steps
+    let t = std::time::Instant::now();
+    sim.begin_phase(0);
+    let burst = 20;
+    for _ in 0..burst {
+        sim.step(crate::process::StepMode::Advance);
+    }
+    let per_step = t.elapsed().as_secs_f64() / burst as f64;
+    let _ = writeln!(
+        s,
+        "estimated  {:.3e} particle-steps, about {} of wall time (at {:.0} ns per particle-step)",
+        total_steps as f64 * n as f64,
+        duration(per_step * total_steps as f64),
+        per_step / n as f64 * 1e9
+    );
+    Ok(s)
+}

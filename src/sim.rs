@@ -1,0 +1,662 @@
+//! The simulation: builds the ECS app from a pipeline and drives it through its phases.
+
+use crate::components::*;
+use crate::config::{Container, FillMethod, LoadedPipeline, Phase, Pipeline, Powder};
+use crate::container::{DieState, PunchServo, Walls, outside};
+use crate::contact::LawChoice;
+use crate::error::{Error, InputError, RunError, locate_field};
+use crate::forces::{DieGeometry, SolverBodies};
+use crate::math::Vec3;
+use crate::measure::{Sample, kinetic_energy, sphere_volume};
+use crate::neighbour::{ContactList, PeriodicSpace, VerletList};
+use crate::phases::filling::FillingState;
+use crate::phases::{PhasePlugins, ProcessPhase};
+use crate::powder::{ParticleInit, Region, random_loose_cloud, rng, sample_radii};
+use crate::process::{ActivePhase, Process, StepMode, choose_time_step};
+use crate::record::{ParticleSnapshot, Recorder};
+use crate::step::{MaterialRes, PhysicsStep, SpecimenInfo, StepPlugin, StepTally, solid_volume};
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_state::app::StatesPlugin;
+use bevy_state::prelude::*;
+use std::time::Instant;
+
+/// Solid fraction of the random loose cloud a generated powder starts from.
+pub const CLOUD_DENSITY: f64 = 0.30;
+
+/// The plan of one phase, resolved before the run.
+#[derive(Debug, Clone)]
+pub struct PhasePlan {
+    /// Lower-case name.
+    pub name: &'static str,
+    /// Time step, s.
+    pub dt: f64,
+    /// Critical time step, s.
+    pub critical_dt: f64,
+    /// Mass scaling.
+    pub mass_scaling: f64,
+    /// Steps (for filling: the budget).
+    pub steps: u64,
+    /// Duration, s (filling: its own clock's budget).
+    pub duration: f64,
+}
+
+/// Per-phase results for the summary table.
+#[derive(Debug, Clone)]
+pub struct PhaseSummary {
+    /// Lower-case name.
+    pub name: &'static str,
+    /// Process time spent, s (filling: its own clock).
+    pub duration: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// The plan.
+    pub plan: PhasePlan,
+    /// State at the phase's end.
+    pub last: Sample,
+    /// Largest kinetic / elastic energy ratio among the phase's samples.
+    pub max_energy_ratio: f64,
+    /// Period of the specimen's lowest axial mode over the phase duration.
+    pub period_ratio: f64,
+    /// Wall-clock seconds.
+    pub wall_seconds: f64,
+    /// Warnings raised.
+    pub warnings: Vec<String>,
+}
+
+/// The result of a whole run.
+#[derive(Debug, Clone, Default)]
+pub struct RunSummary {
+    /// One entry per phase.
+    pub phases: Vec<PhaseSummary>,
+    /// Every `/process` sample, in order.
+    pub samples: Vec<Sample>,
+}
+
+/// Progress reporting hook (the command line shows a bar; tests pass `()`).
+pub trait Progress {
+    /// Called every few hundred steps.
+    fn update(&mut self, _phase: &str, _time: f64, _steps_done: u64, _steps_total: u64) {}
+    /// Called when a phase ends.
+    fn phase_done(&mut self, _summary: &PhaseSummary) {}
+}
+
+impl Progress for () {}
+
+/// A simulation built from a pipeline.
+pub struct Simulation {
+    /// The bevy app holding the world and the schedules.
+    pub app: App,
+    /// The pipeline.
+    pub pipeline: Pipeline,
+    /// Resolved phase plans.
+    pub plans: Vec<PhasePlan>,
+    loaded: LoadedPipeline,
+}
+
+impl Simulation {
+    /// Build the world: particles, container, resources, schedules.
+    pub fn new(loaded: &LoadedPipeline) -> Result<Self, Error> {
+        let p = loaded.pipeline.clone();
+        let field_err = |field: &str, msg: String| -> InputError {
+            let (line, col) = locate_field(&loaded.source, field);
+            InputError::new(&loaded.path, line, col, field, msg)
+        };
+        let mut g = rng(p.seed);
+        let filling = match p.phases.first() {
+            Some(Phase::Filling { method, .. }) => Some(*method),
+            _ => None,
+        };
+        // particles
+        let mut particles: Vec<ParticleInit> = match &p.powder {
+            Powder::Powder { count, radius } => {
+                let radii = sample_radii(radius, *count, &mut g);
+                let vs: f64 = solid_volume(&radii);
+                let region = match &p.container {
+                    Container::Die { diameter } => {
+                        let area = std::f64::consts::PI * diameter * diameter / 4.0;
+                        Region::Cylinder { radius: diameter / 2.0, z0: 0.0, z1: vs / (area * CLOUD_DENSITY) }
+                    }
+                    Container::PeriodicBox { size } => {
+                        let mut l = Vec3::new(size.0, size.1, size.2);
+                        let phi = vs / (l.x * l.y * l.z);
+                        if matches!(filling, Some(FillMethod::Contract { .. })) && phi > CLOUD_DENSITY {
+                            l *= (phi / CLOUD_DENSITY).cbrt();
+                        }
+                        Region::PeriodicBox { size: l }
+                    }
+                    Container::Open => Region::Cube { side: (vs / CLOUD_DENSITY).cbrt() },
+                };
+                if let Region::PeriodicBox { size } = region {
+                    let r_max = radii[0];
+                    if size.min() < 2.0 * (2.0 * r_max) * 1.2 {
+                        return Err(field_err(
+                            "container.size",
+                            format!("the box must be larger than 5 diameters of the largest particle ({:.3e} m)", 2.0 * r_max),
+                        )
+                        .into());
+                    }
+                }
+                random_loose_cloud(&radii, region, &mut g).map_err(|placed| {
+                    field_err(
+                        "powder.count",
+                        format!(
+                            "the powder cannot fit the container: only {placed} of {count} particles \
+                             found room in a loose cloud (solid fraction {CLOUD_DENSITY}); use a \
+                             larger container, fewer particles or Filling(method: Contract(…))"
+                        ),
+                    )
+                })?
+            }
+            Powder::File(file) => {
+                let path = if file.is_relative() {
+                    loaded.path.parent().unwrap_or(std::path::Path::new(".")).join(file)
+                } else {
+                    file.clone()
+                };
+                crate::powder::read_packing_csv(&path)?
+            }
+            Powder::Particles(rows) => {
+                let v = crate::powder::from_rows(rows);
+                if v.is_empty() {
+                    return Err(field_err("powder", "Particles([...]) holds no particle".into()).into());
+                }
+                if let Some(k) = v.iter().position(|q| !(q.radius > 0.0 && q.radius.is_finite())) {
+                    return Err(field_err("powder", format!("particle {k} needs a positive radius")).into());
+                }
+                v
+            }
+        };
+        let n = particles.len();
+        let radii: Vec<f64> = particles.iter().map(|q| q.radius).collect();
+        let vs = solid_volume(&radii);
+        let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let mean_radius = radii.iter().sum::<f64>() / n as f64;
+        // container
+        let walls = match &p.container {
+            Container::Die { diameter } => {
+                let radius = diameter / 2.0;
+                for (k, q) in particles.iter().enumerate() {
+                    let rho = (q.position.x.powi(2) + q.position.y.powi(2)).sqrt();
+                    if rho + q.radius > radius * (1.0 + 1e-9) || q.position.z - q.radius < -1e-9 * radius {
+                        return Err(field_err(
+                            "powder",
+                            format!("particle {k} at {:?} lies outside the die", q.position.as_slice()),
+                        )
+                        .into());
+                    }
+                }
+                let top = particles.iter().map(|q| q.position.z + q.radius).fold(0.0, f64::max);
+                Walls::Die(DieState {
+                    geometry: DieGeometry { radius, top, top_velocity: 0.0 },
+                    servo: PunchServo::default(),
+                    last: Default::default(),
+                })
+            }
+            Container::PeriodicBox { size } => {
+                let mut l = Vec3::new(size.0, size.1, size.2);
+                if matches!(filling, Some(FillMethod::Contract { .. })) {
+                    let phi = vs / (l.x * l.y * l.z);
+                    if phi > CLOUD_DENSITY {
+                        l *= (phi / CLOUD_DENSITY).cbrt();
+                    }
+                }
+                if l.min() < 5.0 * r_max {
+                    return Err(field_err(
+                        "container.size",
+                        format!("the box must be larger than 5 radii of the largest particle ({:.3e} m)", r_max),
+                    )
+                    .into());
+                }
+                for q in particles.iter_mut() {
+                    for k in 0..3 {
+                        q.position[k] = q.position[k].rem_euclid(l[k]);
+                    }
+                }
+                Walls::Periodic(PeriodicSpace::new(l))
+            }
+            Container::Open => Walls::Open,
+        };
+        // phase plans
+        let m_min = p.material.density * sphere_volume(r_min);
+        let mut plans = Vec::new();
+        for (k, ph) in p.phases.iter().enumerate() {
+            let (integ, field) = match ph.integrator() {
+                Some(i) => (i, format!("phases.{k}.integrator.time_step")),
+                None => (p.integrator, "integrator.time_step".to_string()),
+            };
+            let (dt, critical) = choose_time_step(&integ, m_min, &p.material).map_err(|m| field_err(&field, m))?;
+            let (steps, duration, dt) = match ph.spec() {
+                Some(s) if s.duration > 0.0 => {
+                    let steps = (s.duration / dt - 1e-9).ceil().max(1.0) as u64;
+                    (steps, s.duration, s.duration / steps as f64)
+                }
+                Some(_) => (0, 0.0, dt),
+                None => {
+                    // filling budget: see phases::filling
+                    let m_max = p.material.density * sphere_volume(r_max);
+                    let t_n = (m_max * integ.mass_scaling / p.material.contact_stiffness).sqrt();
+                    let v_t = 0.02 * r_min / t_n;
+                    let height = match &walls {
+                        Walls::Die(d) => d.geometry.top,
+                        Walls::Periodic(b) => b.size.max(),
+                        Walls::Open => 0.0,
+                    };
+                    let budget = 40.0 * height / v_t;
+                    ((budget / dt).ceil() as u64, budget, dt)
+                }
+            };
+            plans.push(PhasePlan { name: ph.name(), dt, critical_dt: critical, mass_scaling: integ.mass_scaling, steps, duration });
+        }
+        // the app
+        let mut app = App::new();
+        app.add_plugins(StatesPlugin);
+        app.init_state::<ProcessPhase>();
+        app.add_plugins((StepPlugin, PhasePlugins));
+        app.insert_resource(MaterialRes(p.material.clone()));
+        app.insert_resource(Process::new(p.initial_temperature, p.initial_pressure, &p.material));
+        app.insert_resource(walls);
+        app.insert_resource(VerletList::new(0.2 * r_min));
+        app.insert_resource(SpecimenInfo { solid_volume: vs, mean_radius, fields: (p.record.layers, p.record.rings) });
+        app.insert_resource(ContactList::default());
+        app.insert_resource(SolverBodies::default());
+        let world = app.world_mut();
+        for (k, q) in particles.iter().enumerate() {
+            world.spawn((
+                ParticleIndex(k as u32),
+                Position(q.position),
+                Velocity(q.velocity),
+                Force::default(),
+                Radius(q.radius),
+                Mass(p.material.density * sphere_volume(q.radius)),
+                MaterialId(0),
+                ParticleStress::default(),
+            ));
+        }
+        app.finish();
+        app.cleanup();
+        Ok(Simulation { app, pipeline: p, plans, loaded: loaded.clone() })
+    }
+
+    /// The pipeline this simulation was built from.
+    pub fn loaded(&self) -> &LoadedPipeline {
+        &self.loaded
+    }
+
+    /// Number of particles.
+    pub fn particle_count(&mut self) -> usize {
+        let w = self.app.world_mut();
+        w.query::<&ParticleIndex>().iter(w).len()
+    }
+
+    /// Enter phase `k`: resolve its profile, integrator and state.
+    pub fn begin_phase(&mut self, k: usize) {
+        let ph = self.pipeline.phases[k].clone();
+        let plan = self.plans[k].clone();
+        let world = self.app.world_mut();
+        {
+            let mut process = world.resource_mut::<Process>();
+            let (t0, p0) = (process.temperature, process.pressure);
+            let spec = ph.spec();
+            let start_time = process.time;
+            process.phase = Some(ActivePhase {
+                index: k,
+                name: ph.name(),
+                start_time,
+                duration: plan.duration,
+                temperature: (t0, spec.and_then(|s| s.temperature).unwrap_or(t0)),
+                pressure: (p0, spec.and_then(|s| s.pressure).unwrap_or(p0)),
+                forced_law: spec.and_then(|s| s.contact.as_deref()).and_then(LawChoice::from_name),
+            });
+            if matches!(ph, Phase::Filling { .. }) {
+                process.phase.as_mut().unwrap().duration = 0.0;
+                process.phase.as_mut().unwrap().temperature.1 = t0;
+                process.phase.as_mut().unwrap().pressure.1 = p0;
+            }
+            process.dt = plan.dt;
+            process.mass_scaling = plan.mass_scaling;
+            process.gravity = spec.and_then(|s| s.gravity);
+        }
+        if let Phase::Filling { method, .. } = ph {
+            self.begin_filling(method, &plan);
+        }
+        if let Walls::Die(d) = &mut *self.app.world_mut().resource_mut::<Walls>() {
+            d.servo = PunchServo::default();
+            d.geometry.top_velocity = 0.0;
+        }
+        let world = self.app.world_mut();
+        world.resource_mut::<NextState<ProcessPhase>>().set(ProcessPhase::of(&ph));
+        world.run_schedule(StateTransition);
+    }
+
+    fn begin_filling(&mut self, method: FillMethod, plan: &PhasePlan) {
+        let world = self.app.world_mut();
+        let material = world.resource::<MaterialRes>().0.clone();
+        let info = world.resource::<SpecimenInfo>().clone();
+        let radii: Vec<f64> = world.query::<&Radius>().iter(world).map(|r| r.0).collect();
+        let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let m_max = material.density * sphere_volume(r_max);
+        let t_n = (m_max * plan.mass_scaling / material.contact_stiffness).sqrt();
+        let v_t = 0.02 * r_min / t_n;
+        let walls = world.resource::<Walls>().clone();
+        let (height, target) = match (&walls, method) {
+            (Walls::Die(d), FillMethod::Contract { target_density }) => {
+                (d.geometry.top, Vec3::new(0.0, 0.0, info.solid_volume / (d.area() * target_density)))
+            }
+            (Walls::Die(d), FillMethod::Pour) => (d.geometry.top, Vec3::zeros()),
+            (Walls::Periodic(b), FillMethod::Contract { target_density }) => {
+                let phi = info.solid_volume / (b.size.x * b.size.y * b.size.z);
+                (b.size.max(), b.size * (phi / target_density).cbrt())
+            }
+            _ => (r_max, Vec3::zeros()),
+        };
+        let drag = 20.0 * v_t / height;
+        world.insert_resource(FillingState {
+            method,
+            terminal_speed: v_t,
+            drag,
+            gravity: drag * v_t,
+            target,
+            walls_done: matches!(method, FillMethod::Pour),
+            fall_time: height / v_t,
+        });
+    }
+
+    /// Run one pass of the step schedule in `mode`.
+    pub fn step(&mut self, mode: StepMode) {
+        let world = self.app.world_mut();
+        world.resource_mut::<Process>().mode = mode;
+        world.run_schedule(PhysicsStep);
+        world.resource_mut::<Process>().mode = StepMode::Advance;
+    }
+
+    /// Evaluate the current state (forces and measurement, nothing moves) and return the sample.
+    pub fn evaluate(&mut self) -> Sample {
+        self.step(StepMode::Evaluate);
+        self.app.world().resource::<Sample>().clone()
+    }
+
+    /// Check for a numerical blow-up: non-finite values, particles outside the container.
+    pub fn health(&mut self, sample: Option<&Sample>) -> Result<(), RunError> {
+        let world = self.app.world_mut();
+        let process = world.resource::<Process>().clone();
+        let where_ = |i: usize| {
+            format!(
+                "at step {}, process time {:.6} s (phase {}), particle {i}",
+                process.step,
+                process.time,
+                process.phase.as_ref().map_or("setup", |p| p.name)
+            )
+        };
+        if let Some(i) = world.resource::<StepTally>().non_finite {
+            return Err(RunError {
+                message: format!(
+                    "numerical instability: non-finite position {}; reduce the time step \
+                     (integrator.time_step) or increase the mass scaling",
+                    where_(i)
+                ),
+            });
+        }
+        if let Some(s) = sample {
+            let values = [s.kinetic_energy, s.relative_density, s.punch_stress, s.stress.norm()];
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(RunError { message: format!("numerical instability: non-finite measurement {}", where_(0)) });
+            }
+            let walls = world.resource::<Walls>().clone();
+            let bodies = world.resource::<SolverBodies>();
+            if let Some(i) = bodies.x.iter().zip(&bodies.r).position(|(x, r)| outside(&walls, x, *r)) {
+                return Err(RunError {
+                    message: format!(
+                        "numerical instability: a particle left the container {}; reduce the time \
+                         step or the loading rate",
+                        where_(i)
+                    ),
+                });
+            }
+            if s.max_relative_overlap > 1.0 {
+                return Err(RunError {
+                    message: format!(
+                        "numerical instability: an overlap exceeds the particle radius {}",
+                        where_(0)
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Run every phase, feeding `recorders`; returns the summary.
+    pub fn run(
+        &mut self,
+        recorders: &mut [Box<dyn Recorder>],
+        progress: &mut dyn Progress,
+    ) -> Result<RunSummary, Error> {
+        let result = self.run_inner(recorders, progress);
+        for r in recorders.iter_mut() {
+            let _ = r.finish();
+        }
+        result
+    }
+
+    fn record(
+        &mut self,
+        recorders: &mut [Box<dyn Recorder>],
+        summary: &mut RunSummary,
+        sample: Sample,
+        particles: bool,
+    ) -> Result<(), Error> {
+        let io = |e: std::io::Error| RunError { message: format!("cannot write a recording: {e}") };
+        for r in recorders.iter_mut() {
+            r.process(&sample).map_err(io)?;
+        }
+        if particles && !recorders.is_empty() {
+            let world = self.app.world_mut();
+            let bodies = world.resource::<SolverBodies>().clone();
+            let mut mean = vec![0.0; bodies.x.len()];
+            for (i, s) in world.query::<(&ParticleIndex, &ParticleStress)>().iter(world) {
+                mean[i.0 as usize] = s.0.trace() / 3.0;
+            }
+            let snap = ParticleSnapshot {
+                time: sample.time,
+                step: sample.step,
+                positions: &bodies.x,
+                radii: &bodies.r,
+                mean_stress: &mean,
+            };
+            for r in recorders.iter_mut() {
+                r.particles(&snap).map_err(io)?;
+            }
+        }
+        summary.samples.push(sample);
+        Ok(())
+    }
+
+    fn run_inner(
+        &mut self,
+        recorders: &mut [Box<dyn Recorder>],
+        progress: &mut dyn Progress,
+    ) -> Result<RunSummary, Error> {
+        let mut summary = RunSummary::default();
+        let every = self.pipeline.record.every;
+        let particles_every = self.pipeline.record.particles_every;
+        let total_steps: u64 = self.plans.iter().filter(|p| p.name != "filling").map(|p| p.steps).sum();
+        let mut steps_done = 0u64;
+        let mut next_record = 0.0f64;
+        let mut next_particles = 0.0f64;
+        for k in 0..self.pipeline.phases.len() {
+            let wall = Instant::now();
+            self.begin_phase(k);
+            let plan = self.plans[k].clone();
+            let (t_start, step_start) = {
+                let p = self.app.world().resource::<Process>();
+                (p.time, p.step)
+            };
+            for r in recorders.iter_mut() {
+                r.phase_started(plan.name, t_start, step_start)
+                    .map_err(|e| RunError { message: format!("cannot write a recording: {e}") })?;
+            }
+            let mut warnings = Vec::new();
+            let mut max_ratio = 0.0f64;
+            let mut last_recorded_step = u64::MAX;
+            if plan.name == "filling" {
+                self.run_filling(&plan, &mut warnings, progress)?;
+            } else {
+                for s in 0..plan.steps {
+                    let time = self.app.world().resource::<Process>().time;
+                    if time + 0.5 * plan.dt >= next_record {
+                        let sample = self.evaluate();
+                        self.health(Some(&sample))?;
+                        max_ratio = max_ratio.max(energy_ratio(&sample));
+                        let particles = time + 0.5 * plan.dt >= next_particles;
+                        if particles {
+                            while next_particles <= time + 0.5 * plan.dt {
+                                next_particles += particles_every;
+                            }
+                        }
+                        last_recorded_step = sample.step;
+                        self.record(recorders, &mut summary, sample, particles)?;
+                        while next_record <= time + 0.5 * plan.dt {
+                            next_record += every;
+                        }
+                    }
+                    self.step(StepMode::Advance);
+                    if self.app.world().resource::<StepTally>().non_finite.is_some() {
+                        self.health(None)?;
+                    }
+                    steps_done += 1;
+                    if s % 256 == 0 {
+                        progress.update(plan.name, self.app.world().resource::<Process>().time, steps_done, total_steps);
+                    }
+                }
+            }
+            let sample = self.evaluate();
+            self.health(Some(&sample))?;
+            if sample.step != last_recorded_step {
+                max_ratio = max_ratio.max(energy_ratio(&sample));
+                let time = sample.time;
+                let particles = time + 0.5 * plan.dt >= next_particles || k + 1 == self.pipeline.phases.len();
+                if particles {
+                    while next_particles <= time + 0.5 * plan.dt {
+                        next_particles += particles_every;
+                    }
+                }
+                self.record(recorders, &mut summary, sample.clone(), particles)?;
+                while next_record <= time + 0.5 * plan.dt {
+                    next_record += every;
+                }
+            }
+            let process = self.app.world().resource::<Process>().clone();
+            let duration = if plan.name == "filling" { process.filling_time } else { process.time - t_start };
+            let period_ratio = self.column_period() / plan.duration.max(f64::MIN_POSITIVE);
+            if plan.name != "filling" && plan.duration > 0.0 {
+                if max_ratio > 1e-2 {
+                    warnings.push(format!(
+                        "not quasi-static: kinetic energy reached {:.1e} of the elastic energy; lower the mass scaling",
+                        max_ratio
+                    ));
+                }
+                if period_ratio > 0.05 && self.app.world().resource::<Walls>().is_die() {
+                    warnings.push(format!(
+                        "not quasi-static: the specimen's natural period is {:.1} % of the phase duration; lower the mass scaling",
+                        100.0 * period_ratio
+                    ));
+                }
+            }
+            let ps = PhaseSummary {
+                name: plan.name,
+                duration,
+                steps: process.step - step_start,
+                plan: plan.clone(),
+                last: sample,
+                max_energy_ratio: max_ratio,
+                period_ratio,
+                wall_seconds: wall.elapsed().as_secs_f64(),
+                warnings,
+            };
+            progress.phase_done(&ps);
+            summary.phases.push(ps);
+        }
+        let world = self.app.world_mut();
+        world.resource_mut::<NextState<ProcessPhase>>().set(ProcessPhase::Finished);
+        world.run_schedule(StateTransition);
+        Ok(summary)
+    }
+
+    /// Period of the specimen's lowest axial mode (die), s; 0 elsewhere.
+    pub fn column_period(&self) -> f64 {
+        let world = self.app.world();
+        let Walls::Die(d) = world.resource::<Walls>() else { return 0.0 };
+        let info = world.resource::<SpecimenInfo>();
+        let process = world.resource::<Process>();
+        let m = &world.resource::<MaterialRes>().0;
+        let inp = crate::container::ServoInput {
+            contact_force: 0.0,
+            pressure: 0.0,
+            pressure_rate: 0.0,
+            coordination: 6.0,
+            solid_volume: info.solid_volume,
+            mean_radius: info.mean_radius,
+            stiffness: m.contact_stiffness,
+            density: m.density,
+            mass_scaling: process.mass_scaling,
+            dt: process.dt,
+        };
+        PunchServo::time_constant(&inp, d.geometry.top)
+    }
+
+    fn run_filling(
+        &mut self,
+        plan: &PhasePlan,
+        warnings: &mut Vec<String>,
+        progress: &mut dyn Progress,
+    ) -> Result<(), Error> {
+        let mut settled = false;
+        for s in 0..plan.steps {
+            self.step(StepMode::Advance);
+            if self.app.world().resource::<StepTally>().non_finite.is_some() {
+                self.health(None)?;
+            }
+            if s % 200 == 199 {
+                let world = self.app.world();
+                let fill = world.resource::<FillingState>();
+                let process = world.resource::<Process>();
+                let bodies = world.resource::<SolverBodies>();
+                let ke = kinetic_energy(bodies, process.mass_scaling);
+                let total_m: f64 = bodies.m.iter().sum::<f64>() * process.mass_scaling;
+                let scale = 0.5 * total_m * fill.terminal_speed * fill.terminal_speed;
+                if fill.walls_done && process.filling_time > fill.fall_time && ke < 1e-4 * scale {
+                    settled = true;
+                    break;
+                }
+                progress.update("filling", process.filling_time, s, plan.steps);
+            }
+        }
+        if !settled {
+            warnings.push("the fill did not settle within its step budget".into());
+        }
+        // settled packing: at rest, punch just touching (pour)
+        let world = self.app.world_mut();
+        for mut v in world.query::<&mut Velocity>().iter_mut(world) {
+            v.0 = Vec3::zeros();
+        }
+        let pour = matches!(world.resource::<FillingState>().method, FillMethod::Pour);
+        let top = world
+            .query::<(&Position, &Radius)>()
+            .iter(world)
+            .map(|(x, r)| x.0.z + r.0)
+            .fold(0.0, f64::max);
+        if let Walls::Die(d) = &mut *world.resource_mut::<Walls>() {
+            if pour {
+                d.geometry.top = top;
+            }
+            d.geometry.top_velocity = 0.0;
+        }
+        Ok(())
+    }
+}
+
+fn energy_ratio(s: &Sample) -> f64 {
+    if s.elastic_energy > 0.0 { s.kinetic_energy / s.elastic_energy } else { 0.0 }
+}

@@ -1,0 +1,364 @@
+//! One simulation step: the [`PhysicsStep`] schedule and its chain of [`StepSet`]s.
+
+use crate::components::*;
+use crate::config::Material;
+use crate::container::Walls;
+use crate::contact::kelvin_voigt::KelvinVoigt;
+use crate::contact::{ContactLaw, LawContext, LawVisitor};
+use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
+use crate::math::{Mat3, Vec3};
+use crate::measure::{Sample, kinetic_energy, principal, sphere_volume, stresses};
+use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, VerletList};
+use crate::process::{Process, StepMode};
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
+
+/// The schedule that advances the simulation by one time step (or evaluates it).
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct PhysicsStep;
+
+/// The stages of a step, run in this order:
+///
+/// 1. `Prepare` — temperature and pressure profiles, contact-law choice, copy the particles
+///    into the solver's structure-of-arrays view.
+/// 2. `Neighbours` — rebuild the Verlet list if some particle moved more than half the skin.
+/// 3. `ContactForces` — particle–particle forces with the step's contact law.
+/// 4. `WallForces` — die and punch contacts (die only).
+/// 5. `BodyForces` — gravity and external forces (only where a phase asks for them).
+/// 6. `Measure` — stresses, density, energies (only when the step evaluates for a record).
+/// 7. `Integrate` — central differences with mass scaling (not when evaluating).
+/// 8. `Control` — punch servo, moving walls (not when evaluating).
+/// 9. `Clock` — process time and step count (not when evaluating).
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum StepSet {
+    /// Profiles and the solver view.
+    Prepare,
+    /// Verlet list.
+    Neighbours,
+    /// Pair forces.
+    ContactForces,
+    /// Wall forces.
+    WallForces,
+    /// Gravity, external forces, phase-specific body forces.
+    BodyForces,
+    /// Measurement for records.
+    Measure,
+    /// Time integration.
+    Integrate,
+    /// Walls and punch.
+    Control,
+    /// The clock.
+    Clock,
+}
+
+/// The material, as a resource.
+#[derive(Resource, Debug, Clone)]
+pub struct MaterialRes(pub Material);
+
+/// What the force passes of the last step found.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct StepTally {
+    /// Pair loop counts.
+    pub pairs: PairTally,
+    /// Wall sums.
+    pub walls: WallTally,
+    /// A non-finite position or velocity appeared: (particle index).
+    pub non_finite: Option<usize>,
+}
+
+/// Fixed per-run quantities the systems need.
+#[derive(Resource, Debug, Clone)]
+pub struct SpecimenInfo {
+    /// Σ V_p, m³.
+    pub solid_volume: f64,
+    /// Mean radius, m.
+    pub mean_radius: f64,
+    /// Number of stress-field layers and rings.
+    pub fields: (usize, usize),
+}
+
+/// Whether the step evaluates (for a record) rather than advances.
+pub fn evaluating(p: Res<Process>) -> bool {
+    p.mode == StepMode::Evaluate
+}
+/// Whether the step advances the state.
+pub fn advancing(p: Res<Process>) -> bool {
+    p.mode == StepMode::Advance
+}
+/// Whether the container is a die.
+pub fn in_die(w: Res<Walls>) -> bool {
+    w.is_die()
+}
+/// Whether gravity is on in this phase.
+pub fn gravity_on(p: Res<Process>) -> bool {
+    p.gravity.is_some()
+}
+
+/// The core step: sets, solver view, forces, integration, measurement.
+pub struct StepPlugin;
+
+impl Plugin for StepPlugin {
+    fn build(&self, app: &mut App) {
+        let mut schedule = Schedule::new(PhysicsStep);
+        schedule.set_executor(SingleThreadedExecutor::new());
+        schedule.set_build_settings(bevy_ecs::schedule::ScheduleBuildSettings {
+            ambiguity_detection: bevy_ecs::schedule::LogLevel::Error,
+            ..Default::default()
+        });
+        app.add_schedule(schedule);
+        app.configure_sets(
+            PhysicsStep,
+            (
+                StepSet::Prepare,
+                StepSet::Neighbours,
+                StepSet::ContactForces,
+                StepSet::WallForces,
+                StepSet::BodyForces,
+                StepSet::Measure,
+                StepSet::Integrate,
+                StepSet::Control,
+                StepSet::Clock,
+            )
+                .chain(),
+        );
+        app.init_resource::<StepTally>()
+            .init_resource::<Sample>()
+            .init_resource::<SolverBodies>()
+            .init_resource::<ContactList>();
+        app.add_systems(
+            PhysicsStep,
+            (
+                (update_profiles, gather_bodies).chain().in_set(StepSet::Prepare),
+                update_neighbours.in_set(StepSet::Neighbours),
+                contact_forces.in_set(StepSet::ContactForces),
+                wall_forces.run_if(in_die).in_set(StepSet::WallForces),
+                (
+                    gravity.run_if(gravity_on),
+                    external_forces.run_if(any_with_component::<ExternalForce>),
+                )
+                    .chain()
+                    .in_set(StepSet::BodyForces),
+                measure.run_if(evaluating).in_set(StepSet::Measure),
+                integrate.run_if(advancing).in_set(StepSet::Integrate),
+                advance_clock.run_if(advancing).in_set(StepSet::Clock),
+            ),
+        );
+    }
+}
+
+fn update_profiles(mut process: ResMut<Process>, material: Res<MaterialRes>) {
+    process.update_profiles(&material.0);
+}
+
+/// Copy positions and velocities into the solver view; radii and masses when they change.
+pub fn gather_bodies(
+    mut bodies: ResMut<SolverBodies>,
+    q: Query<(&ParticleIndex, &Position, &Velocity, &Radius, &Mass)>,
+) {
+    let n = q.iter().len();
+    let b = &mut *bodies;
+    if b.x.len() != n {
+        b.x.resize(n, Vec3::zeros());
+        b.v.resize(n, Vec3::zeros());
+        b.f.resize(n, Vec3::zeros());
+        b.r.resize(n, 0.0);
+        b.m.resize(n, 0.0);
+    }
+    for (idx, x, v, r, m) in &q {
+        let i = idx.0 as usize;
+        b.x[i] = x.0;
+        b.v[i] = v.0;
+        b.r[i] = r.0;
+        b.m[i] = m.0;
+    }
+}
+
+fn update_neighbours(
+    bodies: Res<SolverBodies>,
+    mut verlet: ResMut<VerletList>,
+    mut contacts: ResMut<ContactList>,
+    walls: Res<Walls>,
+) {
+    if verlet.needs_rebuild(&bodies.x) {
+        let periodic = match &*walls {
+            Walls::Periodic(p) => Some(p.size),
+            _ => None,
+        };
+        verlet.rebuild(&bodies.x, &bodies.r, periodic, &mut contacts);
+    }
+}
+
+struct PairPass<'a> {
+    bodies: &'a SolverBodies,
+    f: &'a mut [Vec3],
+    contacts: &'a mut ContactList,
+    walls: &'a Walls,
+    mass_scaling: f64,
+    dt: f64,
+    commit: bool,
+}
+
+impl LawVisitor for PairPass<'_> {
+    type Output = PairTally;
+    fn visit<L: ContactLaw>(self, law: L) -> PairTally {
+        let PairPass { bodies, f, contacts, walls, mass_scaling: s, dt, commit } = self;
+        match (walls, commit) {
+            (Walls::Periodic(p), true) => pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, s, dt),
+            (Walls::Periodic(p), false) => pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, s, dt),
+            (_, true) => pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, s, dt),
+            (_, false) => pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, s, dt),
+        }
+    }
+}
+
+fn contact_forces(
+    mut bodies: ResMut<SolverBodies>,
+    mut contacts: ResMut<ContactList>,
+    mut tally: ResMut<StepTally>,
+    process: Res<Process>,
+    material: Res<MaterialRes>,
+    walls: Res<Walls>,
+) {
+    let mut f = std::mem::take(&mut bodies.f);
+    f.iter_mut().for_each(|x| *x = Vec3::zeros());
+    let ctx = LawContext { material: &material.0, temperature: process.temperature };
+    let pass = PairPass {
+        bodies: &bodies,
+        f: &mut f,
+        contacts: &mut contacts,
+        walls: &walls,
+        mass_scaling: process.mass_scaling,
+        dt: process.dt,
+        commit: process.is_advancing(),
+    };
+    tally.pairs = process.law.visit(&ctx, pass);
+    bodies.f = f;
+}
+
+fn wall_forces(
+    mut bodies: ResMut<SolverBodies>,
+    mut walls: ResMut<Walls>,
+    mut tally: ResMut<StepTally>,
+    process: Res<Process>,
+    material: Res<MaterialRes>,
+) {
+    let Walls::Die(die) = &mut *walls else { return };
+    let law = KelvinVoigt::new(&LawContext { material: &material.0, temperature: process.temperature });
+    let mut f = std::mem::take(&mut bodies.f);
+    let t = die_wall_forces(&die.geometry, &law, &bodies, &mut f, process.mass_scaling);
+    bodies.f = f;
+    die.last = t;
+    tally.walls = t;
+}
+
+pub fn gravity(mut bodies: ResMut<SolverBodies>, process: Res<Process>) {
+    let g = process.gravity.unwrap_or(0.0);
+    let b = &mut *bodies;
+    for (f, m) in b.f.iter_mut().zip(&b.m) {
+        f.z -= m * g;
+    }
+}
+
+pub fn external_forces(mut bodies: ResMut<SolverBodies>, q: Query<(&ParticleIndex, &ExternalForce)>) {
+    for (i, e) in &q {
+        bodies.f[i.0 as usize] += e.0;
+    }
+}
+
+/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt`.
+fn integrate(
+    mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
+    bodies: Res<SolverBodies>,
+    process: Res<Process>,
+    mut tally: ResMut<StepTally>,
+) {
+    let dt = process.dt;
+    let s = process.mass_scaling;
+    let mut bad = None;
+    for (idx, mut x, mut v, mut f) in &mut q {
+        let i = idx.0 as usize;
+        let fi = bodies.f[i];
+        let vn = v.0 + fi * (dt / (bodies.m[i] * s));
+        let xn = x.0 + vn * dt;
+        if !(xn.x.is_finite() && xn.y.is_finite() && xn.z.is_finite()) && bad.is_none() {
+            bad = Some(i);
+        }
+        v.0 = vn;
+        x.0 = xn;
+        f.0 = fi;
+    }
+    if bad.is_some() {
+        tally.non_finite = bad;
+    }
+}
+
+fn advance_clock(mut process: ResMut<Process>) {
+    let dt = process.dt;
+    if process.phase.as_ref().is_some_and(|p| p.name == "filling") {
+        process.filling_time += dt;
+    } else {
+        process.time += dt;
+    }
+    process.step += 1;
+}
+
+/// Measure the state into the [`Sample`] resource and the particles' [`ParticleStress`].
+fn measure(
+    bodies: Res<SolverBodies>,
+    contacts: Res<ContactList>,
+    walls: Res<Walls>,
+    process: Res<Process>,
+    material: Res<MaterialRes>,
+    info: Res<SpecimenInfo>,
+    tally: Res<StepTally>,
+    mut sample: ResMut<Sample>,
+    mut q: Query<(&ParticleIndex, &mut ParticleStress)>,
+) {
+    let law = KelvinVoigt::new(&LawContext { material: &material.0, temperature: process.temperature });
+    let k = material.0.contact_stiffness;
+    let s = process.mass_scaling;
+    let res = match &*walls {
+        Walls::Die(d) => stresses(&FreeSpace, &bodies, &contacts, Some((&d.geometry, &law)), s, k),
+        Walls::Periodic(p) => stresses(p, &bodies, &contacts, None, s, k),
+        Walls::Open => stresses(&FreeSpace, &bodies, &contacts, None, s, k),
+    };
+    let volume = walls.volume().unwrap_or(info.solid_volume);
+    for (idx, mut ps) in &mut q {
+        ps.0 = res.particle[idx.0 as usize];
+    }
+    let stress: Mat3 = res.branch_sum / volume;
+    let (punch_stress, height, wall_traction) = match &*walls {
+        Walls::Die(d) => {
+            let h = d.geometry.top;
+            let side = 2.0 * std::f64::consts::PI * d.geometry.radius * h;
+            (d.last.top_force / d.area(), h, res.die_force / side)
+        }
+        _ => (0.0, 0.0, 0.0),
+    };
+    let n = bodies.x.len().max(1) as f64;
+    *sample = Sample {
+        time: process.time,
+        step: process.step,
+        phase: process.phase.as_ref().map_or("setup", |p| p.name),
+        temperature: process.temperature,
+        pressure: process.pressure,
+        punch_stress,
+        height,
+        relative_density: info.solid_volume / volume,
+        stress,
+        stress_by_particles: res.particle_sum / volume,
+        principal_stress: principal(&stress),
+        coordination: 2.0 * tally.pairs.contacts as f64 / n,
+        contacts: tally.pairs.contacts,
+        kinetic_energy: kinetic_energy(&bodies, s),
+        elastic_energy: res.elastic_energy,
+        wall_traction,
+        max_relative_overlap: tally.pairs.max_relative_overlap.max(tally.walls.max_relative_overlap),
+    };
+}
+
+/// Σ V_p of radii, m³.
+pub fn solid_volume(r: &[f64]) -> f64 {
+    r.iter().map(|&r| sphere_volume(r)).sum()
+}
