@@ -360,6 +360,7 @@ impl Simulation {
             gravity: drag * v_t,
             target,
             walls_done: matches!(method, FillMethod::Pour),
+            relaxing: false,
             fall_time: height / v_t,
         });
     }
@@ -498,7 +499,7 @@ impl Simulation {
                     .map_err(|e| RunError { message: format!("cannot write a recording: {e}") })?;
             }
             let mut warnings = Vec::new();
-            let mut max_ratio = 0.0f64;
+            let mut energies: Vec<(f64, f64)> = Vec::new();
             let mut last_recorded_step = u64::MAX;
             if plan.name == "filling" {
                 self.run_filling(&plan, &mut warnings, progress)?;
@@ -508,7 +509,7 @@ impl Simulation {
                     if time + 0.5 * plan.dt >= next_record {
                         let sample = self.evaluate();
                         self.health(Some(&sample))?;
-                        max_ratio = max_ratio.max(energy_ratio(&sample));
+                        energies.push((sample.kinetic_energy, sample.elastic_energy));
                         let particles = time + 0.5 * plan.dt >= next_particles;
                         if particles {
                             while next_particles <= time + 0.5 * plan.dt {
@@ -534,7 +535,7 @@ impl Simulation {
             let sample = self.evaluate();
             self.health(Some(&sample))?;
             if sample.step != last_recorded_step {
-                max_ratio = max_ratio.max(energy_ratio(&sample));
+                energies.push((sample.kinetic_energy, sample.elastic_energy));
                 let time = sample.time;
                 let particles = time + 0.5 * plan.dt >= next_particles || k + 1 == self.pipeline.phases.len();
                 if particles {
@@ -547,17 +548,21 @@ impl Simulation {
                     next_record += every;
                 }
             }
+            let max_ratio = energy_ratio(&energies);
             let process = self.app.world().resource::<Process>().clone();
             let duration = if plan.name == "filling" { process.filling_time } else { process.time - t_start };
             let period_ratio = self.column_period() / plan.duration.max(f64::MIN_POSITIVE);
             if plan.name != "filling" && plan.duration > 0.0 {
-                if max_ratio > 1e-2 {
+                let typical = median_energy_ratio(&energies);
+                if typical > 1e-2 {
                     warnings.push(format!(
-                        "not quasi-static: kinetic energy reached {:.1e} of the elastic energy; lower the mass scaling",
-                        max_ratio
+                        "not quasi-static: the kinetic energy is typically {:.1e} of the elastic energy; lower the mass scaling",
+                        typical
                     ));
                 }
-                if period_ratio > 0.05 && self.app.world().resource::<Walls>().is_die() {
+                let ph = self.app.world().resource::<Process>().phase.clone();
+                let ramps = ph.is_some_and(|p| p.temperature.0 != p.temperature.1 || p.pressure.0 != p.pressure.1);
+                if ramps && period_ratio > 0.05 && self.app.world().resource::<Walls>().is_die() {
                     warnings.push(format!(
                         "not quasi-static: the specimen's natural period is {:.1} % of the phase duration; lower the mass scaling",
                         100.0 * period_ratio
@@ -627,8 +632,22 @@ impl Simulation {
                 let total_m: f64 = bodies.m.iter().sum::<f64>() * process.mass_scaling;
                 let scale = 0.5 * total_m * fill.terminal_speed * fill.terminal_speed;
                 if fill.walls_done && process.filling_time > fill.fall_time && ke < 1e-4 * scale {
-                    settled = true;
-                    break;
+                    if fill.relaxing {
+                        settled = true;
+                        break;
+                    }
+                    // deposited: switch the deposition gravity off and let the packing relax
+                    // its gravity pre-stress before it counts as settled
+                    let world = self.app.world_mut();
+                    let mut fill = world.resource_mut::<FillingState>();
+                    fill.relaxing = true;
+                    fill.gravity = 0.0;
+                    let b = world.resource::<SolverBodies>();
+                    let highest = b.x.iter().zip(&b.r).map(|(x, r)| x.z + r).fold(0.0, f64::max);
+                    if let Walls::Die(d) = &mut *world.resource_mut::<Walls>() {
+                        d.geometry.top = d.geometry.top.max(highest * 1.05);
+                    }
+                    continue;
                 }
                 progress.update("filling", process.filling_time, s, plan.steps);
             }
@@ -657,6 +676,25 @@ impl Simulation {
     }
 }
 
-fn energy_ratio(s: &Sample) -> f64 {
-    if s.elastic_energy > 0.0 { s.kinetic_energy / s.elastic_energy } else { 0.0 }
+/// Median kinetic / elastic energy ratio of the loaded samples (bursts of rearrangement in a
+/// frictionless packing are dynamic by nature; a quasi-static run keeps the typical ratio small).
+fn median_energy_ratio(energies: &[(f64, f64)]) -> f64 {
+    let e_max = energies.iter().map(|e| e.1).fold(0.0, f64::max);
+    let mut r: Vec<f64> = energies.iter().filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0).map(|e| e.0 / e.1).collect();
+    if r.is_empty() {
+        return 0.0;
+    }
+    r.sort_by(|a, b| a.total_cmp(b));
+    r[r.len() / 2]
+}
+
+/// Largest kinetic / elastic energy ratio among samples whose elastic energy is at least 1 % of
+/// the phase's largest (the ratio means nothing in an unloaded packing).
+fn energy_ratio(energies: &[(f64, f64)]) -> f64 {
+    let e_max = energies.iter().map(|e| e.1).fold(0.0, f64::max);
+    energies
+        .iter()
+        .filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0)
+        .map(|e| e.0 / e.1)
+        .fold(0.0, f64::max)
 }

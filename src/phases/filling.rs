@@ -7,7 +7,8 @@
 //! overlaps at rest are then negligible against the radius, so the packing's geometry does not
 //! depend on that choice. `Contract` moves the top punch (die) or shrinks the box (periodic) at
 //! `v_t` until the target density. The phase ends when the kinetic energy has fallen below
-//! 10⁻⁴ of `½ M v_t²`; velocities are then zeroed and, after a pour, the top punch is placed
+//! 10⁻⁴ of `½ M v_t²`, once under the deposition gravity and once more after gravity is switched
+//! off (so the packing sheds its gravity pre-stress); velocities are then zeroed and, after a pour, the top punch is placed
 //! just touching the highest particle. Its clock is its own: process time stays at 0.
 
 use super::ProcessPhase;
@@ -38,6 +39,8 @@ pub struct FillingState {
     pub target: Vec3,
     /// The walls have reached their target.
     pub walls_done: bool,
+    /// Deposition is over: gravity is off and the packing relaxes.
+    pub relaxing: bool,
     /// Settling-time scale H / v_t, s.
     pub fall_time: f64,
 }
