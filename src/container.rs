@@ -56,14 +56,15 @@ impl DieState {
 /// `e = F_c − F_a` (measured contact force on the punch minus the applied force `p·A`), with a
 /// feed-forward of the pressure ramp:
 ///
-/// `v = −(dF_a/dt)/K + G (e + (1/T_i) ∫ e dt)`, `G = 1/(τ K)`, `T_i = 4τ`,
+/// `v = −(dF_a/dt)/K + G (e + (1/T_i) ∫ e dt)`, `G = 1/(τ K)`, `T_i = 2τ`,
 ///
 /// where `K = M A / H` estimates the axial stiffness of the specimen from the constrained
 /// modulus of a random packing of linear springs, `M = 3 Z φ k_n / (10 π r̄)` (with the current
 /// coordination `Z` and density `φ`), and `τ` is the period `4H/c` of the specimen's lowest
-/// axial mode for a dense packing (`Z = 6`, `φ = 0.6`, `c = √(M/(φ ρ S))`). The servo is
+/// axial mode for a dense packing (`Z = 6`, `φ = 0.6`, `c = √(M/(φ ρ S))`), halved. The servo is
 /// therefore slower than the specimen's own dynamics (so the punch settles instead of ringing at
-/// a hold) and the PI pair (`T_i = 4τ`, critically damped) tracks ramps and creep without lag.
+/// a hold) and the PI pair (`T_i = 2τ`, damping ratio ≈ 0.7) tracks ramps and creep without
+/// steady lag. Its state carries over from one phase to the next.
 /// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active.
 #[derive(Debug, Clone, Default)]
 pub struct PunchServo {
@@ -114,12 +115,12 @@ impl PunchServo {
         let phi = (inp.solid_volume / (area * h)).clamp(0.05, 0.95);
         let modulus = Self::modulus(inp.coordination.max(0.5), phi, inp.stiffness, inp.mean_radius);
         let k = modulus * area / h;
-        let tau = Self::time_constant(inp, h);
+        let tau = 0.5 * Self::time_constant(inp, h);
         let gain = 1.0 / (tau * k);
         let error = inp.contact_force - inp.pressure * area;
         let feed_forward = -inp.pressure_rate * area / k;
         let v_max = 0.05 * h / tau;
-        let v = feed_forward + gain * (error + self.integral / (4.0 * tau));
+        let v = feed_forward + gain * (error + self.integral / (2.0 * tau));
         if v.abs() < v_max {
             self.integral += error * inp.dt;
             v

@@ -321,10 +321,7 @@ impl Simulation {
         if let Phase::Filling { method, .. } = ph {
             self.begin_filling(method, &plan);
         }
-        if let Walls::Die(d) = &mut *self.app.world_mut().resource_mut::<Walls>() {
-            d.servo = PunchServo::default();
-            d.geometry.top_velocity = 0.0;
-        }
+        // the punch controller carries its state across phases: the control is continuous
         let world = self.app.world_mut();
         world.resource_mut::<NextState<ProcessPhase>>().set(ProcessPhase::of(&ph));
         world.run_schedule(StateTransition);
