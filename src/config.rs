@@ -132,9 +132,11 @@ impl Diffusion {
     pub fn at(&self, t: f64) -> f64 {
         match *self {
             Diffusion::Constant(v) => v,
-            Diffusion::Arrhenius { value, at, activation_energy } => {
-                value * (-activation_energy / GAS_CONSTANT * (1.0 / t - 1.0 / at)).exp()
-            }
+            Diffusion::Arrhenius {
+                value,
+                at,
+                activation_energy,
+            } => value * (-activation_energy / GAS_CONSTANT * (1.0 / t - 1.0 / at)).exp(),
         }
     }
 }
@@ -176,9 +178,19 @@ pub enum RadiusDistribution {
     /// Uniform between `min` and `max`.
     Uniform { min: f64, max: f64 },
     /// Normal with `mean` and `std_dev`, truncated to [`min`, `max`].
-    Normal { mean: f64, std_dev: f64, min: f64, max: f64 },
+    Normal {
+        mean: f64,
+        std_dev: f64,
+        min: f64,
+        max: f64,
+    },
     /// Log-normal with `median` and log-space `sigma`, truncated to [`min`, `max`].
-    LogNormal { median: f64, sigma: f64, min: f64, max: f64 },
+    LogNormal {
+        median: f64,
+        sigma: f64,
+        min: f64,
+        max: f64,
+    },
     /// Sieve classes `(radius, volume_fraction)`; fractions are normalised.
     Sieve(Vec<(f64, f64)>),
 }
@@ -389,21 +401,37 @@ pub struct LoadedPipeline {
 /// Read, override and validate a pipeline file.
 pub fn load_pipeline(path: &Path, overrides: &[String]) -> Result<LoadedPipeline, InputError> {
     let text = std::fs::read(path).map_err(|e| {
-        InputError::new(path, 0, 0, "", format!("cannot read the pipeline file: {e}"))
+        InputError::new(
+            path,
+            0,
+            0,
+            "",
+            format!("cannot read the pipeline file: {e}"),
+        )
     })?;
     let text = String::from_utf8(text).map_err(|e| {
         let (line, col) = crate::error::line_col(
             &String::from_utf8_lossy(&e.as_bytes()[..e.utf8_error().valid_up_to()]),
             e.utf8_error().valid_up_to(),
         );
-        InputError::new(path, line, col, "", "the file is not valid UTF-8".to_string())
+        InputError::new(
+            path,
+            line,
+            col,
+            "",
+            "the file is not valid UTF-8".to_string(),
+        )
     })?;
     parse_pipeline(&text, path, overrides)
 }
 
 /// The embedded default pipeline with `--set` overrides.
 pub fn default_pipeline(overrides: &[String]) -> Result<LoadedPipeline, InputError> {
-    parse_pipeline(DEFAULT_PIPELINE, Path::new(DEFAULT_PIPELINE_PATH), overrides)
+    parse_pipeline(
+        DEFAULT_PIPELINE,
+        Path::new(DEFAULT_PIPELINE_PATH),
+        overrides,
+    )
 }
 
 /// Parse pipeline text (from `path`, used in messages and to resolve relative files).
@@ -415,14 +443,23 @@ pub fn parse_pipeline(
     let mut source = text.to_string();
     for o in overrides {
         source = ron_edit::apply_override(&source, o).map_err(|m| {
-            InputError::new(path, 0, 0, o.split('=').next().unwrap_or(""), format!("--set {o}: {m}"))
+            InputError::new(
+                path,
+                0,
+                0,
+                o.split('=').next().unwrap_or(""),
+                format!("--set {o}: {m}"),
+            )
         })?;
     }
     let options = ron::Options::default()
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     let pipeline: Pipeline = options.from_str(&source).map_err(|e| {
-        let field = crate::error::field_from_ron_message(&e.code.to_string());
+        let mut field = crate::error::field_from_ron_message(&e.code.to_string());
+        if field.is_empty() {
+            field = crate::error::field_before(&source, e.span.start.line, e.span.start.col);
+        }
         InputError::new(
             path,
             e.span.start.line,
@@ -431,7 +468,11 @@ pub fn parse_pipeline(
             e.code.to_string(),
         )
     })?;
-    let loaded = LoadedPipeline { pipeline, path: path.to_path_buf(), source };
+    let loaded = LoadedPipeline {
+        pipeline,
+        path: path.to_path_buf(),
+        source,
+    };
     validate(&loaded)?;
     Ok(loaded)
 }
@@ -447,7 +488,10 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(err(field, format!("must be a positive finite number, got {v}")))
+            Err(err(
+                field,
+                format!("must be a positive finite number, got {v}"),
+            ))
         }
     };
     let non_negative = |field: &str, v: f64| -> Result<(), InputError> {
@@ -457,11 +501,11 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
             Err(err(field, format!("must be a finite number ≥ 0, got {v}")))
         }
     };
-    if p.name.trim().is_empty()
-        || p.name.contains(['/', '\\'])
-        || p.name.starts_with('.')
-    {
-        return Err(err("name", format!("must be a plain file stem, got {:?}", p.name)));
+    if p.name.trim().is_empty() || p.name.contains(['/', '\\']) || p.name.starts_with('.') {
+        return Err(err(
+            "name",
+            format!("must be a plain file stem, got {:?}", p.name),
+        ));
     }
     positive("initial_temperature", p.initial_temperature)?;
     non_negative("initial_pressure", p.initial_pressure)?;
@@ -472,7 +516,10 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     if m.damping_ratio >= 1.0 {
         return Err(err(
             "material.damping_ratio",
-            format!("must be below 1 (critical damping), got {}", m.damping_ratio),
+            format!(
+                "must be below 1 (critical damping), got {}",
+                m.damping_ratio
+            ),
         ));
     }
     non_negative("material.surface_energy", m.surface_energy)?;
@@ -486,10 +533,17 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     positive("material.atomic_volume", m.atomic_volume)?;
     match m.boundary_diffusion {
         Diffusion::Constant(v) => non_negative("material.boundary_diffusion", v)?,
-        Diffusion::Arrhenius { value, at, activation_energy } => {
+        Diffusion::Arrhenius {
+            value,
+            at,
+            activation_energy,
+        } => {
             non_negative("material.boundary_diffusion.value", value)?;
             positive("material.boundary_diffusion.at", at)?;
-            non_negative("material.boundary_diffusion.activation_energy", activation_energy)?;
+            non_negative(
+                "material.boundary_diffusion.activation_energy",
+                activation_energy,
+            )?;
         }
     }
     positive("material.sintering_onset", m.sintering_onset)?;
@@ -497,7 +551,10 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     if m.min_neck_radius >= 1.0 {
         return Err(err(
             "material.min_neck_radius",
-            format!("is a fraction of R* and must be below 1, got {}", m.min_neck_radius),
+            format!(
+                "is a fraction of R* and must be below 1, got {}",
+                m.min_neck_radius
+            ),
         ));
     }
     match &p.powder {
@@ -542,7 +599,9 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                     return Err(err(&base, "Filling must be the first phase".into()));
                 }
                 if let FillMethod::Contract { target_density } = method {
-                    if !(target_density.is_finite() && *target_density > 0.0 && *target_density < 0.74)
+                    if !(target_density.is_finite()
+                        && *target_density > 0.0
+                        && *target_density < 0.74)
                     {
                         return Err(err(
                             &format!("{base}.method.target_density"),
@@ -604,7 +663,10 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     positive("record.every", p.record.every)?;
     positive("record.particles_every", p.record.particles_every)?;
     if p.record.layers == 0 || p.record.rings == 0 {
-        return Err(err("record.layers", "layers and rings must be at least 1".into()));
+        return Err(err(
+            "record.layers",
+            "layers and rings must be at least 1".into(),
+        ));
     }
     Ok(())
 }
@@ -620,22 +682,51 @@ fn validate_radius(
         RadiusDistribution::Uniform { min, max } if !(ok(*min) && ok(*max) && min <= max) => {
             bad("powder.radius", "needs 0 < min ≤ max")
         }
-        RadiusDistribution::Normal { mean, std_dev, min, max }
-            if !(ok(*mean) && std_dev.is_finite() && *std_dev >= 0.0 && ok(*min) && ok(*max) && min <= max) =>
+        RadiusDistribution::Normal {
+            mean,
+            std_dev,
+            min,
+            max,
+        } if !(ok(*mean)
+            && std_dev.is_finite()
+            && *std_dev >= 0.0
+            && ok(*min)
+            && ok(*max)
+            && min <= max) =>
         {
-            bad("powder.radius", "needs mean > 0, std_dev ≥ 0 and 0 < min ≤ max")
+            bad(
+                "powder.radius",
+                "needs mean > 0, std_dev ≥ 0 and 0 < min ≤ max",
+            )
         }
-        RadiusDistribution::LogNormal { median, sigma, min, max }
-            if !(ok(*median) && sigma.is_finite() && *sigma >= 0.0 && ok(*min) && ok(*max) && min <= max) =>
+        RadiusDistribution::LogNormal {
+            median,
+            sigma,
+            min,
+            max,
+        } if !(ok(*median)
+            && sigma.is_finite()
+            && *sigma >= 0.0
+            && ok(*min)
+            && ok(*max)
+            && min <= max) =>
         {
-            bad("powder.radius", "needs median > 0, sigma ≥ 0 and 0 < min ≤ max")
+            bad(
+                "powder.radius",
+                "needs median > 0, sigma ≥ 0 and 0 < min ≤ max",
+            )
         }
         RadiusDistribution::Sieve(classes)
             if classes.is_empty()
-                || classes.iter().any(|(r, f)| !ok(*r) || !(f.is_finite() && *f >= 0.0))
+                || classes
+                    .iter()
+                    .any(|(r, f)| !ok(*r) || !(f.is_finite() && *f >= 0.0))
                 || classes.iter().map(|c| c.1).sum::<f64>() <= 0.0 =>
         {
-            bad("powder.radius", "needs classes of positive radius with fractions ≥ 0 summing above 0")
+            bad(
+                "powder.radius",
+                "needs classes of positive radius with fractions ≥ 0 summing above 0",
+            )
         }
         _ => Ok(()),
     }
@@ -653,9 +744,12 @@ fn validate_integrator(
         ));
     }
     match i.time_step {
-        TimeStep::Auto { safety } if !(safety.is_finite() && safety > 0.0 && safety <= 1.0) => Err(
-            err(&format!("{base}.time_step.safety"), format!("must be in (0, 1], got {safety}")),
-        ),
+        TimeStep::Auto { safety } if !(safety.is_finite() && safety > 0.0 && safety <= 1.0) => {
+            Err(err(
+                &format!("{base}.time_step.safety"),
+                format!("must be in (0, 1], got {safety}"),
+            ))
+        }
         TimeStep::Fixed(dt) if !(dt.is_finite() && dt > 0.0) => Err(err(
             &format!("{base}.time_step"),
             format!("a fixed step must be positive, got {dt}"),

@@ -113,7 +113,12 @@ impl PunchServo {
     /// New punch velocity (m/s, positive up) for this step.
     pub fn velocity(&mut self, inp: &ServoInput, area: f64, h: f64) -> f64 {
         let phi = (inp.solid_volume / (area * h)).clamp(0.05, 0.95);
-        let modulus = Self::modulus(inp.coordination.max(0.5), phi, inp.stiffness, inp.mean_radius);
+        let modulus = Self::modulus(
+            inp.coordination.max(0.5),
+            phi,
+            inp.stiffness,
+            inp.mean_radius,
+        );
         let k = modulus * area / h;
         let tau = 0.5 * Self::time_constant(inp, h);
         let gain = 1.0 / (tau * k);
@@ -135,7 +140,9 @@ pub fn outside(walls: &Walls, x: &Vec3, margin: f64) -> bool {
     match walls {
         Walls::Die(d) => {
             let g = &d.geometry;
-            (x.x * x.x + x.y * x.y).sqrt() > g.radius + margin || x.z < -margin || x.z > g.top + margin
+            (x.x * x.x + x.y * x.y).sqrt() > g.radius + margin
+                || x.z < -margin
+                || x.z > g.top + margin
         }
         Walls::Periodic(_) | Walls::Open => false,
     }

@@ -94,7 +94,12 @@ pub fn locate_field(source: &str, path: &str) -> (usize, usize) {
 
 /// The field named in a RON/serde error message (`unknown field `x``, `missing field `y``).
 pub fn field_from_ron_message(msg: &str) -> String {
-    for key in ["field `", "field named `", "Unexpected field named `", "Unexpected missing field named `"] {
+    for key in [
+        "field `",
+        "field named `",
+        "Unexpected field named `",
+        "Unexpected missing field named `",
+    ] {
         if let Some(pos) = msg.find(key) {
             let rest = &msg[pos + key.len()..];
             if let Some(end) = rest.find('`') {
@@ -110,6 +115,35 @@ pub fn field_from_ron_message(msg: &str) -> String {
                 return rest[..end].to_string();
             }
         }
+    }
+    String::new()
+}
+
+/// The name of the field whose value sits at (`line`, `col`) (1-based): the last `name:` before
+/// that position on the line or the lines above it.
+pub fn field_before(source: &str, line: usize, col: usize) -> String {
+    let lines: Vec<&str> = source.lines().collect();
+    let mut l = line.min(lines.len());
+    let mut limit = col.saturating_sub(1);
+    while l >= 1 {
+        let text: String = lines[l - 1].chars().take(limit).collect();
+        let text = text.split("//").next().unwrap_or("");
+        if let Some(colon) = text.rfind(':') {
+            let before = text[..colon].trim_end();
+            let name: String = before
+                .chars()
+                .rev()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect();
+            if !name.is_empty() {
+                return name;
+            }
+        }
+        l -= 1;
+        limit = usize::MAX;
     }
     String::new()
 }

@@ -1,10 +1,10 @@
 //! The force loop: particle–particle contacts (generic over the contact law and the space)
 //! and particle–wall contacts of the die.
 
-use crate::contact::{ContactLaw, ContactState, PairGeometry};
-use crate::neighbour::ContactList;
 use crate::contact::kelvin_voigt::KelvinVoigt;
+use crate::contact::{ContactLaw, ContactState, PairGeometry};
 use crate::math::Vec3;
+use crate::neighbour::ContactList;
 use crate::neighbour::Space;
 
 /// Structure-of-arrays view of the particles that the force loop reads (Avian's "solver
@@ -44,7 +44,12 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     dt: f64,
 ) -> PairTally {
     let mut tally = PairTally::default();
-    let ContactList { pairs, state, force, .. } = contacts;
+    let ContactList {
+        pairs,
+        state,
+        force,
+        ..
+    } = contacts;
     for ((&(i, j), s), fk) in pairs.iter().zip(state.iter_mut()).zip(force.iter_mut()) {
         let (i, j) = (i as usize, j as usize);
         let d = space.delta(&bodies.x[i], &bodies.x[j]);
@@ -123,7 +128,11 @@ pub fn die_wall_contacts(
         let reach = die.radius - r;
         if rho2 > reach * reach {
             let rho = rho2.sqrt();
-            let n = if rho > 0.0 { Vec3::new(x.x / rho, x.y / rho, 0.0) } else { Vec3::x() };
+            let n = if rho > 0.0 {
+                Vec3::new(x.x / rho, x.y / rho, 0.0)
+            } else {
+                Vec3::x()
+            };
             let u = rho + r - die.radius;
             let f = (k * u + c * v.dot(&n)).max(0.0);
             visit(i, WallKind::Die, n * (r - 0.5 * u), -n * f);
@@ -131,12 +140,22 @@ pub fn die_wall_contacts(
         if x.z < r {
             let u = r - x.z;
             let f = (k * u - c * v.z).max(0.0);
-            visit(i, WallKind::Bottom, Vec3::new(0.0, 0.0, -(r - 0.5 * u)), Vec3::new(0.0, 0.0, f));
+            visit(
+                i,
+                WallKind::Bottom,
+                Vec3::new(0.0, 0.0, -(r - 0.5 * u)),
+                Vec3::new(0.0, 0.0, f),
+            );
         }
         if x.z + r > die.top {
             let u = x.z + r - die.top;
             let f = (k * u + c * (v.z - die.top_velocity)).max(0.0);
-            visit(i, WallKind::Top, Vec3::new(0.0, 0.0, r - 0.5 * u), Vec3::new(0.0, 0.0, -f));
+            visit(
+                i,
+                WallKind::Top,
+                Vec3::new(0.0, 0.0, r - 0.5 * u),
+                Vec3::new(0.0, 0.0, -f),
+            );
         }
     }
 }

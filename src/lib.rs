@@ -19,8 +19,8 @@
 
 pub mod components;
 pub mod config;
-pub mod container;
 pub mod contact;
+pub mod container;
 pub mod error;
 pub mod forces;
 pub mod math;

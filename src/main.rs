@@ -11,7 +11,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "sinterdem", version, about = "DEM simulation of powder compaction and sintering")]
+#[command(
+    name = "sinterdem",
+    version,
+    about = "DEM simulation of powder compaction and sintering"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -89,7 +93,12 @@ fn main() -> ExitCode {
         quiet: false,
     });
     let result: Result<(), Error> = match command {
-        Command::Run { file, out, set, quiet } => (|| {
+        Command::Run {
+            file,
+            out,
+            set,
+            quiet,
+        } => (|| {
             let loaded = load(&file, &set)?;
             let show = !quiet && std::io::stderr().is_terminal();
             let bar = show.then(|| {
@@ -100,8 +109,18 @@ fn main() -> ExitCode {
                 );
                 b
             });
-            let mut progress = Bar { bar, start: std::time::Instant::now() };
-            let summary = run_pipeline(&loaded, &RunOptions { out_dir: out.clone(), quiet }, &mut progress);
+            let mut progress = Bar {
+                bar,
+                start: std::time::Instant::now(),
+            };
+            let summary = run_pipeline(
+                &loaded,
+                &RunOptions {
+                    out_dir: out.clone(),
+                    quiet,
+                },
+                &mut progress,
+            );
             if let Some(b) = &progress.bar {
                 b.finish_and_clear();
             }

@@ -90,7 +90,12 @@ pub fn stresses<S: Space>(
     let mut particle = vec![Mat3::zeros(); n];
     let mut branch_sum = Mat3::zeros();
     let mut elastic = 0.0;
-    for ((&(i, j), &f), st) in contacts.pairs.iter().zip(&contacts.force).zip(&contacts.state) {
+    for ((&(i, j), &f), st) in contacts
+        .pairs
+        .iter()
+        .zip(&contacts.force)
+        .zip(&contacts.state)
+    {
         let (i, j) = (i as usize, j as usize);
         let d = space.delta(&bodies.x[i], &bodies.x[j]);
         let dist = d.norm();
@@ -127,7 +132,13 @@ pub fn stresses<S: Space>(
         particle_sum += *p;
         *p /= vp;
     }
-    StressResult { particle, branch_sum, particle_sum, elastic_energy: elastic, die_force }
+    StressResult {
+        particle,
+        branch_sum,
+        particle_sum,
+        elastic_energy: elastic,
+        die_force,
+    }
 }
 
 /// Volume of a sphere of radius `r`, m³.
@@ -139,7 +150,12 @@ pub fn sphere_volume(r: f64) -> f64 {
 /// Kinetic energy ½ Σ m S v², J.
 pub fn kinetic_energy(bodies: &SolverBodies, mass_scaling: f64) -> f64 {
     0.5 * mass_scaling
-        * bodies.m.iter().zip(&bodies.v).map(|(m, v)| m * v.norm_squared()).sum::<f64>()
+        * bodies
+            .m
+            .iter()
+            .zip(&bodies.v)
+            .map(|(m, v)| m * v.norm_squared())
+            .sum::<f64>()
 }
 
 /// Principal stresses of a sample's tensor.
@@ -150,5 +166,11 @@ pub fn principal(stress: &Mat3) -> [f64; 3] {
 /// Centre of mass, m.
 pub fn centre(bodies: &SolverBodies) -> Vec3 {
     let m: f64 = bodies.m.iter().sum();
-    bodies.x.iter().zip(&bodies.m).map(|(x, m)| x * *m).sum::<Vec3>() / m
+    bodies
+        .x
+        .iter()
+        .zip(&bodies.m)
+        .map(|(x, m)| x * *m)
+        .sum::<Vec3>()
+        / m
 }

@@ -36,7 +36,10 @@ pub struct PeriodicSpace {
 impl PeriodicSpace {
     /// A periodic space of `size`.
     pub fn new(size: Vec3) -> Self {
-        PeriodicSpace { size, inv: Vec3::new(1.0 / size.x, 1.0 / size.y, 1.0 / size.z) }
+        PeriodicSpace {
+            size,
+            inv: Vec3::new(1.0 / size.x, 1.0 / size.y, 1.0 / size.z),
+        }
     }
 }
 
@@ -101,12 +104,20 @@ impl VerletList {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
-        x.iter().zip(&self.reference).any(|(a, b)| (a - b).norm_squared() > limit)
+        x.iter()
+            .zip(&self.reference)
+            .any(|(a, b)| (a - b).norm_squared() > limit)
     }
 
     /// Rebuild the candidate pairs from positions `x` and radii `r`, carrying history over.
     /// `periodic` is the box size for a periodic container.
-    pub fn rebuild(&mut self, x: &[Vec3], r: &[f64], periodic: Option<Vec3>, contacts: &mut ContactList) {
+    pub fn rebuild(
+        &mut self,
+        x: &[Vec3],
+        r: &[f64],
+        periodic: Option<Vec3>,
+        contacts: &mut ContactList,
+    ) {
         let n = x.len();
         self.builds += 1;
         self.dirty = false;
@@ -137,7 +148,11 @@ impl VerletList {
         // cap the grid at ~8 cells per particle so a stray particle cannot blow up memory
         let max_cells = (8 * n).max(27) as f64;
         let mut cell = reach;
-        let cells_for = |c: f64| (0..3).map(|k| (ext[k] / c).floor().max(1.0)).product::<f64>();
+        let cells_for = |c: f64| {
+            (0..3)
+                .map(|k| (ext[k] / c).floor().max(1.0))
+                .product::<f64>()
+        };
         while cells_for(cell) > max_cells {
             cell *= 1.5;
         }
@@ -204,7 +219,10 @@ impl VerletList {
                 for &cy in &oy[..my] {
                     for &cz in &oz[..mz] {
                         let cc = (cx * dims[1] + cy) * dims[2] + cz;
-                        let (a, b) = (self.cell_start[cc] as usize, self.cell_start[cc + 1] as usize);
+                        let (a, b) = (
+                            self.cell_start[cc] as usize,
+                            self.cell_start[cc + 1] as usize,
+                        );
                         for &j in &self.cell_items[a..b] {
                             if (j as usize) <= i {
                                 continue;
@@ -270,27 +288,45 @@ mod tests {
         let n = 400;
         let l = Vec3::new(20.0, 14.0, 9.0);
         let x: Vec<Vec3> = (0..n)
-            .map(|_| Vec3::new(g.random::<f64>() * l.x, g.random::<f64>() * l.y, g.random::<f64>() * l.z))
+            .map(|_| {
+                Vec3::new(
+                    g.random::<f64>() * l.x,
+                    g.random::<f64>() * l.y,
+                    g.random::<f64>() * l.z,
+                )
+            })
             .collect();
         let r: Vec<f64> = (0..n).map(|_| 0.5 + 0.5 * g.random::<f64>()).collect();
         for periodic in [None, Some(l)] {
             let mut v = VerletList::new(0.3);
             let mut c = ContactList::default();
             v.rebuild(&x, &r, periodic, &mut c);
-            assert_eq!(c.pairs, brute(&x, &r, 0.3, periodic), "periodic: {periodic:?}");
+            assert_eq!(
+                c.pairs,
+                brute(&x, &r, 0.3, periodic),
+                "periodic: {periodic:?}"
+            );
         }
     }
 
     #[test]
     fn rebuild_keeps_the_history_of_surviving_pairs() {
-        let x = vec![Vec3::zeros(), Vec3::new(1.9, 0.0, 0.0), Vec3::new(10.0, 0.0, 0.0)];
+        let x = vec![
+            Vec3::zeros(),
+            Vec3::new(1.9, 0.0, 0.0),
+            Vec3::new(10.0, 0.0, 0.0),
+        ];
         let r = vec![1.0; 3];
         let mut v = VerletList::new(0.2);
         let mut c = ContactList::default();
         v.rebuild(&x, &r, None, &mut c);
         assert_eq!(c.pairs, vec![(0, 1)]);
         c.state[0].rest_overlap = 0.05;
-        let x2 = vec![Vec3::zeros(), Vec3::new(1.9, 0.0, 0.0), Vec3::new(3.5, 0.0, 0.0)];
+        let x2 = vec![
+            Vec3::zeros(),
+            Vec3::new(1.9, 0.0, 0.0),
+            Vec3::new(3.5, 0.0, 0.0),
+        ];
         v.rebuild(&x2, &r, None, &mut c);
         assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
         assert_eq!(c.state[0].rest_overlap, 0.05);

@@ -35,26 +35,44 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
 
 /// Draw `count` radii (m) from `dist`, sorted from largest to smallest.
 pub fn sample_radii(dist: &RadiusDistribution, count: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    let truncated = |rng: &mut ChaCha8Rng, draw: &dyn Fn(&mut ChaCha8Rng) -> f64, min: f64, max: f64| {
-        for _ in 0..1000 {
-            let r = draw(rng);
-            if r >= min && r <= max {
-                return r;
+    let truncated =
+        |rng: &mut ChaCha8Rng, draw: &dyn Fn(&mut ChaCha8Rng) -> f64, min: f64, max: f64| {
+            for _ in 0..1000 {
+                let r = draw(rng);
+                if r >= min && r <= max {
+                    return r;
+                }
             }
-        }
-        // the distribution's mass lies outside [min, max]: fall back to uniform inside it
-        min + (max - min) * rng.random::<f64>()
-    };
+            // the distribution's mass lies outside [min, max]: fall back to uniform inside it
+            min + (max - min) * rng.random::<f64>()
+        };
     let mut radii: Vec<f64> = match dist {
         RadiusDistribution::Constant(r) => vec![*r; count],
-        RadiusDistribution::Uniform { min, max } => {
-            (0..count).map(|_| min + (max - min) * rng.random::<f64>()).collect()
-        }
-        RadiusDistribution::Normal { mean, std_dev, min, max } => (0..count)
+        RadiusDistribution::Uniform { min, max } => (0..count)
+            .map(|_| min + (max - min) * rng.random::<f64>())
+            .collect(),
+        RadiusDistribution::Normal {
+            mean,
+            std_dev,
+            min,
+            max,
+        } => (0..count)
             .map(|_| truncated(rng, &|g| mean + std_dev * standard_normal(g), *min, *max))
             .collect(),
-        RadiusDistribution::LogNormal { median, sigma, min, max } => (0..count)
-            .map(|_| truncated(rng, &|g| median * (sigma * standard_normal(g)).exp(), *min, *max))
+        RadiusDistribution::LogNormal {
+            median,
+            sigma,
+            min,
+            max,
+        } => (0..count)
+            .map(|_| {
+                truncated(
+                    rng,
+                    &|g| median * (sigma * standard_normal(g)).exp(),
+                    *min,
+                    *max,
+                )
+            })
             .collect(),
         RadiusDistribution::Sieve(classes) => {
             // volume fractions → number fractions ∝ fraction / r³
@@ -99,9 +117,11 @@ pub fn random_loose_cloud(
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
     let cell = 2.0 * r_max;
     let (lo, hi, periodic) = match region {
-        Region::Cylinder { radius, z0, z1 } => {
-            (Vec3::new(-radius, -radius, z0), Vec3::new(radius, radius, z1), None)
-        }
+        Region::Cylinder { radius, z0, z1 } => (
+            Vec3::new(-radius, -radius, z0),
+            Vec3::new(radius, radius, z1),
+            None,
+        ),
         Region::PeriodicBox { size } => (Vec3::zeros(), size, Some(size)),
         Region::Cube { side } => (Vec3::repeat(-side / 2.0), Vec3::repeat(side / 2.0), None),
     };
@@ -118,7 +138,11 @@ pub fn random_loose_cloud(
     for (n, &r) in radii.iter().enumerate() {
         let mut placed = false;
         for _ in 0..5000 {
-            let u = Vec3::new(rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>());
+            let u = Vec3::new(
+                rng.random::<f64>(),
+                rng.random::<f64>(),
+                rng.random::<f64>(),
+            );
             let p = match region {
                 Region::Cylinder { radius, z0, z1 } => {
                     let rr = radius - r;
@@ -127,7 +151,11 @@ pub fn random_loose_cloud(
                     }
                     let rho = rr * u.x.sqrt();
                     let phi = std::f64::consts::TAU * u.y;
-                    Vec3::new(rho * phi.cos(), rho * phi.sin(), z0 + r + (z1 - z0 - 2.0 * r) * u.z)
+                    Vec3::new(
+                        rho * phi.cos(),
+                        rho * phi.sin(),
+                        z0 + r + (z1 - z0 - 2.0 * r) * u.z,
+                    )
                 }
                 Region::PeriodicBox { size } => size.component_mul(&u),
                 Region::Cube { side } => (u - Vec3::repeat(0.5)) * (side - 2.0 * r),
@@ -150,7 +178,8 @@ pub fn random_loose_cloud(
                         if q.iter().zip(dims).any(|(&a, d)| a < 0 || a >= d as isize) {
                             continue;
                         }
-                        let idx = (q[0] as usize * dims[1] + q[1] as usize) * dims[2] + q[2] as usize;
+                        let idx =
+                            (q[0] as usize * dims[1] + q[1] as usize) * dims[2] + q[2] as usize;
                         for &j in &cells[idx] {
                             let o = &out[j as usize];
                             let mut d = o.position - p;
@@ -170,7 +199,11 @@ pub fn random_loose_cloud(
             if ok {
                 let idx = (c[0] * dims[1] + c[1]) * dims[2] + c[2];
                 cells[idx].push(out.len() as u32);
-                out.push(ParticleInit { position: p, radius: r, velocity: Vec3::zeros() });
+                out.push(ParticleInit {
+                    position: p,
+                    radius: r,
+                    velocity: Vec3::zeros(),
+                });
                 placed = true;
                 break;
             }
@@ -204,7 +237,13 @@ pub fn from_rows(rows: &[ParticleRow]) -> Vec<ParticleInit> {
 /// `#` lines are comments, SI units.
 pub fn read_packing_csv(path: &Path) -> Result<Vec<ParticleInit>, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        InputError::new(path, 0, 0, "powder", format!("cannot read the packing file: {e}"))
+        InputError::new(
+            path,
+            0,
+            0,
+            "powder",
+            format!("cannot read the packing file: {e}"),
+        )
     })?;
     parse_packing_csv(&text, path)
 }
@@ -242,7 +281,11 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
                 line_no,
                 1,
                 "",
-                format!("expected {} columns as in the header, found {}", h.len(), cols.len()),
+                format!(
+                    "expected {} columns as in the header, found {}",
+                    h.len(),
+                    cols.len()
+                ),
             ));
         }
         let mut vals = [0.0f64; 7];
@@ -250,10 +293,22 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
         let mut col_start = 1;
         for (name, cell) in h.iter().zip(&cols) {
             let v: f64 = cell.parse().map_err(|_| {
-                InputError::new(path, line_no, col_start, name, format!("{cell:?} is not a number"))
+                InputError::new(
+                    path,
+                    line_no,
+                    col_start,
+                    name,
+                    format!("{cell:?} is not a number"),
+                )
             })?;
             if !v.is_finite() {
-                return Err(InputError::new(path, line_no, col_start, name, "must be finite".into()));
+                return Err(InputError::new(
+                    path,
+                    line_no,
+                    col_start,
+                    name,
+                    "must be finite".into(),
+                ));
             }
             if let Some(k) = names.iter().position(|x| x == name) {
                 vals[k] = v;
@@ -261,7 +316,13 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
             col_start += cell.len() + 1;
         }
         if vals[3] <= 0.0 {
-            return Err(InputError::new(path, line_no, 1, "r", "the radius must be positive".into()));
+            return Err(InputError::new(
+                path,
+                line_no,
+                1,
+                "r",
+                "the radius must be positive".into(),
+            ));
         }
         out.push(ParticleInit {
             position: Vec3::new(vals[0], vals[1], vals[2]),
@@ -270,7 +331,13 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
         });
     }
     if out.is_empty() {
-        return Err(InputError::new(path, 1, 1, "powder", "the packing file holds no particles".into()));
+        return Err(InputError::new(
+            path,
+            1,
+            1,
+            "powder",
+            "the packing file holds no particles".into(),
+        ));
     }
     Ok(out)
 }
@@ -281,7 +348,10 @@ mod tests {
 
     #[test]
     fn uniform_radii_stay_in_their_bounds_and_are_reproducible() {
-        let d = RadiusDistribution::Uniform { min: 6e-6, max: 10e-6 };
+        let d = RadiusDistribution::Uniform {
+            min: 6e-6,
+            max: 10e-6,
+        };
         let a = sample_radii(&d, 500, &mut rng(3));
         let b = sample_radii(&d, 500, &mut rng(3));
         assert_eq!(a, b);
@@ -302,10 +372,16 @@ mod tests {
 
     #[test]
     fn loose_cloud_has_no_overlaps() {
-        let radii = sample_radii(&RadiusDistribution::Uniform { min: 1.0, max: 2.0 }, 200, &mut rng(2));
+        let radii = sample_radii(
+            &RadiusDistribution::Uniform { min: 1.0, max: 2.0 },
+            200,
+            &mut rng(2),
+        );
         let cloud = random_loose_cloud(
             &radii,
-            Region::PeriodicBox { size: Vec3::new(30.0, 30.0, 30.0) },
+            Region::PeriodicBox {
+                size: Vec3::new(30.0, 30.0, 30.0),
+            },
             &mut rng(2),
         )
         .unwrap();
@@ -322,7 +398,8 @@ mod tests {
 
     #[test]
     fn bad_csv_rows_name_line_and_column() {
-        let e = parse_packing_csv("x,y,z,r\n1,2,3,1\n1,2,oops,1\n", Path::new("p.csv")).unwrap_err();
+        let e =
+            parse_packing_csv("x,y,z,r\n1,2,3,1\n1,2,oops,1\n", Path::new("p.csv")).unwrap_err();
         assert_eq!((e.line, e.field.as_str()), (3, "z"));
         let e = parse_packing_csv("a,b\n", Path::new("p.csv")).unwrap_err();
         assert_eq!(e.line, 1);

@@ -138,7 +138,9 @@ fn walk(source: &str, path: &str) -> Walk {
     let mut cur = (start, value_end(s, start));
     let parts: Vec<&str> = path.split('.').filter(|p| !p.is_empty()).collect();
     for (n, part) in parts.iter().enumerate() {
-        let Some((inside, _)) = open_bracket(s, cur.0) else { return Walk::Lost(cur.0) };
+        let Some((inside, _)) = open_bracket(s, cur.0) else {
+            return Walk::Lost(cur.0);
+        };
         let list = items(s, inside);
         if let Ok(k) = part.parse::<usize>() {
             match list.get(k) {
@@ -148,7 +150,9 @@ fn walk(source: &str, path: &str) -> Walk {
             continue;
         }
         let found = list.iter().find_map(|&(a, b)| {
-            field_of(s, a, b).filter(|(name, _)| name == part).map(|(_, v)| (v, value_end(s, v)))
+            field_of(s, a, b)
+                .filter(|(name, _)| name == part)
+                .map(|(_, v)| (v, value_end(s, v)))
         });
         match found {
             Some(v) => cur = v,
@@ -200,7 +204,13 @@ pub fn apply_override(source: &str, assignment: &str) -> Result<String, String> 
         }
         Walk::MissingField(inside, _) => {
             let name = path.rsplit('.').next().unwrap_or(path);
-            Ok(format!("{}{}: {}, {}", &source[..inside], name, value, &source[inside..]))
+            Ok(format!(
+                "{}{}: {}, {}",
+                &source[..inside],
+                name,
+                value,
+                &source[inside..]
+            ))
         }
         Walk::Lost(_) => Err(format!("no field `{path}` in the pipeline")),
     }

@@ -19,10 +19,19 @@ pub struct RunOptions {
 }
 
 /// Open the recorders the pipeline asks for, in `out_dir`.
-pub fn open_recorders(loaded: &LoadedPipeline, out_dir: &Path) -> Result<Vec<Box<dyn Recorder>>, Error> {
+pub fn open_recorders(
+    loaded: &LoadedPipeline,
+    out_dir: &Path,
+) -> Result<Vec<Box<dyn Recorder>>, Error> {
     let p = &loaded.pipeline;
     std::fs::create_dir_all(out_dir).map_err(|e| {
-        InputError::new(out_dir, 0, 0, "--out", format!("cannot create the output directory: {e}"))
+        InputError::new(
+            out_dir,
+            0,
+            0,
+            "--out",
+            format!("cannot create the output directory: {e}"),
+        )
     })?;
     let mut out: Vec<Box<dyn Recorder>> = Vec::new();
     if p.record.csv {
@@ -51,7 +60,16 @@ pub fn summary_table(phases: &[PhaseSummary]) -> String {
     let _ = writeln!(
         s,
         "{:<11} {:>10} {:>9} {:>10} {:>9} {:>9} {:>13} {:>11} {:>9} {:>8}",
-        "phase", "duration", "steps", "dt [s]", "S", "rel.dens", "punch stress", "height", "KE/E_el", "wall"
+        "phase",
+        "duration",
+        "steps",
+        "dt [s]",
+        "S",
+        "rel.dens",
+        "punch stress",
+        "height",
+        "KE/E_el",
+        "wall"
     );
     for p in phases {
         let _ = writeln!(
@@ -86,8 +104,16 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
         let _ = writeln!(s, "           {}", p.description);
     }
     let _ = writeln!(s, "particles  {n}");
-    let _ = writeln!(s, "material   {} (k_n = {:.3e} N/m, ζ = {})", p.material.name, p.material.contact_stiffness, p.material.damping_ratio);
-    let _ = writeln!(s, "{:<11} {:>12} {:>12} {:>9} {:>10} {:>12}", "phase", "dt [s]", "critical [s]", "S", "duration", "steps");
+    let _ = writeln!(
+        s,
+        "material   {} (k_n = {:.3e} N/m, ζ = {})",
+        p.material.name, p.material.contact_stiffness, p.material.damping_ratio
+    );
+    let _ = writeln!(
+        s,
+        "{:<11} {:>12} {:>12} {:>9} {:>10} {:>12}",
+        "phase", "dt [s]", "critical [s]", "S", "duration", "steps"
+    );
     let mut total_steps = 0u64;
     for plan in &sim.plans {
         let _ = writeln!(
@@ -99,7 +125,11 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
             plan.mass_scaling,
             duration(plan.duration),
             plan.steps,
-            if plan.name == "filling" { " (budget)" } else { "" }
+            if plan.name == "filling" {
+                " (budget)"
+            } else {
+                ""
+            }
         );
         total_steps += plan.steps;
     }

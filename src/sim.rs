@@ -2,8 +2,8 @@
 
 use crate::components::*;
 use crate::config::{Container, FillMethod, LoadedPipeline, Phase, Pipeline, Powder};
-use crate::container::{DieState, PunchServo, Walls, outside};
 use crate::contact::LawChoice;
+use crate::container::{DieState, PunchServo, Walls, outside};
 use crate::error::{Error, InputError, RunError, locate_field};
 use crate::forces::{DieGeometry, SolverBodies};
 use crate::math::Vec3;
@@ -115,17 +115,25 @@ impl Simulation {
                 let region = match &p.container {
                     Container::Die { diameter } => {
                         let area = std::f64::consts::PI * diameter * diameter / 4.0;
-                        Region::Cylinder { radius: diameter / 2.0, z0: 0.0, z1: vs / (area * CLOUD_DENSITY) }
+                        Region::Cylinder {
+                            radius: diameter / 2.0,
+                            z0: 0.0,
+                            z1: vs / (area * CLOUD_DENSITY),
+                        }
                     }
                     Container::PeriodicBox { size } => {
                         let mut l = Vec3::new(size.0, size.1, size.2);
                         let phi = vs / (l.x * l.y * l.z);
-                        if matches!(filling, Some(FillMethod::Contract { .. })) && phi > CLOUD_DENSITY {
+                        if matches!(filling, Some(FillMethod::Contract { .. }))
+                            && phi > CLOUD_DENSITY
+                        {
                             l *= (phi / CLOUD_DENSITY).cbrt();
                         }
                         Region::PeriodicBox { size: l }
                     }
-                    Container::Open => Region::Cube { side: (vs / CLOUD_DENSITY).cbrt() },
+                    Container::Open => Region::Cube {
+                        side: (vs / CLOUD_DENSITY).cbrt(),
+                    },
                 };
                 if let Region::PeriodicBox { size } = region {
                     let r_max = radii[0];
@@ -150,7 +158,11 @@ impl Simulation {
             }
             Powder::File(file) => {
                 let path = if file.is_relative() {
-                    loaded.path.parent().unwrap_or(std::path::Path::new(".")).join(file)
+                    loaded
+                        .path
+                        .parent()
+                        .unwrap_or(std::path::Path::new("."))
+                        .join(file)
                 } else {
                     file.clone()
                 };
@@ -159,10 +171,19 @@ impl Simulation {
             Powder::Particles(rows) => {
                 let v = crate::powder::from_rows(rows);
                 if v.is_empty() {
-                    return Err(field_err("powder", "Particles([...]) holds no particle".into()).into());
+                    return Err(
+                        field_err("powder", "Particles([...]) holds no particle".into()).into(),
+                    );
                 }
-                if let Some(k) = v.iter().position(|q| !(q.radius > 0.0 && q.radius.is_finite())) {
-                    return Err(field_err("powder", format!("particle {k} needs a positive radius")).into());
+                if let Some(k) = v
+                    .iter()
+                    .position(|q| !(q.radius > 0.0 && q.radius.is_finite()))
+                {
+                    return Err(field_err(
+                        "powder",
+                        format!("particle {k} needs a positive radius"),
+                    )
+                    .into());
                 }
                 v
             }
@@ -179,17 +200,29 @@ impl Simulation {
                 let radius = diameter / 2.0;
                 for (k, q) in particles.iter().enumerate() {
                     let rho = (q.position.x.powi(2) + q.position.y.powi(2)).sqrt();
-                    if rho + q.radius > radius * (1.0 + 1e-9) || q.position.z - q.radius < -1e-9 * radius {
+                    if rho + q.radius > radius * (1.0 + 1e-9)
+                        || q.position.z - q.radius < -1e-9 * radius
+                    {
                         return Err(field_err(
                             "powder",
-                            format!("particle {k} at {:?} lies outside the die", q.position.as_slice()),
+                            format!(
+                                "particle {k} at {:?} lies outside the die",
+                                q.position.as_slice()
+                            ),
                         )
                         .into());
                     }
                 }
-                let top = particles.iter().map(|q| q.position.z + q.radius).fold(0.0, f64::max);
+                let top = particles
+                    .iter()
+                    .map(|q| q.position.z + q.radius)
+                    .fold(0.0, f64::max);
                 Walls::Die(DieState {
-                    geometry: DieGeometry { radius, top, top_velocity: 0.0 },
+                    geometry: DieGeometry {
+                        radius,
+                        top,
+                        top_velocity: 0.0,
+                    },
                     servo: PunchServo::default(),
                     last: Default::default(),
                 })
@@ -226,7 +259,8 @@ impl Simulation {
                 Some(i) => (i, format!("phases.{k}.integrator.time_step")),
                 None => (p.integrator, "integrator.time_step".to_string()),
             };
-            let (dt, critical) = choose_time_step(&integ, m_min, &p.material).map_err(|m| field_err(&field, m))?;
+            let (dt, critical) =
+                choose_time_step(&integ, m_min, &p.material).map_err(|m| field_err(&field, m))?;
             let (steps, duration, dt) = match ph.spec() {
                 Some(s) if s.duration > 0.0 => {
                     let steps = (s.duration / dt - 1e-9).ceil().max(1.0) as u64;
@@ -247,7 +281,14 @@ impl Simulation {
                     ((budget / dt).ceil() as u64, budget, dt)
                 }
             };
-            plans.push(PhasePlan { name: ph.name(), dt, critical_dt: critical, mass_scaling: integ.mass_scaling, steps, duration });
+            plans.push(PhasePlan {
+                name: ph.name(),
+                dt,
+                critical_dt: critical,
+                mass_scaling: integ.mass_scaling,
+                steps,
+                duration,
+            });
         }
         // the app
         let mut app = App::new();
@@ -255,10 +296,18 @@ impl Simulation {
         app.init_state::<ProcessPhase>();
         app.add_plugins((StepPlugin, PhasePlugins));
         app.insert_resource(MaterialRes(p.material.clone()));
-        app.insert_resource(Process::new(p.initial_temperature, p.initial_pressure, &p.material));
+        app.insert_resource(Process::new(
+            p.initial_temperature,
+            p.initial_pressure,
+            &p.material,
+        ));
         app.insert_resource(walls);
         app.insert_resource(VerletList::new(0.2 * r_min));
-        app.insert_resource(SpecimenInfo { solid_volume: vs, mean_radius, fields: (p.record.layers, p.record.rings) });
+        app.insert_resource(SpecimenInfo {
+            solid_volume: vs,
+            mean_radius,
+            fields: (p.record.layers, p.record.rings),
+        });
         app.insert_resource(ContactList::default());
         app.insert_resource(SolverBodies::default());
         let world = app.world_mut();
@@ -276,7 +325,12 @@ impl Simulation {
         }
         app.finish();
         app.cleanup();
-        Ok(Simulation { app, pipeline: p, plans, loaded: loaded.clone() })
+        Ok(Simulation {
+            app,
+            pipeline: p,
+            plans,
+            loaded: loaded.clone(),
+        })
     }
 
     /// The pipeline this simulation was built from.
@@ -307,7 +361,9 @@ impl Simulation {
                 duration: plan.duration,
                 temperature: (t0, spec.and_then(|s| s.temperature).unwrap_or(t0)),
                 pressure: (p0, spec.and_then(|s| s.pressure).unwrap_or(p0)),
-                forced_law: spec.and_then(|s| s.contact.as_deref()).and_then(LawChoice::from_name),
+                forced_law: spec
+                    .and_then(|s| s.contact.as_deref())
+                    .and_then(LawChoice::from_name),
             });
             if matches!(ph, Phase::Filling { .. }) {
                 process.phase.as_mut().unwrap().duration = 0.0;
@@ -323,7 +379,9 @@ impl Simulation {
         }
         // the punch controller carries its state across phases: the control is continuous
         let world = self.app.world_mut();
-        world.resource_mut::<NextState<ProcessPhase>>().set(ProcessPhase::of(&ph));
+        world
+            .resource_mut::<NextState<ProcessPhase>>()
+            .set(ProcessPhase::of(&ph));
         world.run_schedule(StateTransition);
     }
 
@@ -339,9 +397,10 @@ impl Simulation {
         let v_t = 0.02 * r_min / t_n;
         let walls = world.resource::<Walls>().clone();
         let (height, target) = match (&walls, method) {
-            (Walls::Die(d), FillMethod::Contract { target_density }) => {
-                (d.geometry.top, Vec3::new(0.0, 0.0, info.solid_volume / (d.area() * target_density)))
-            }
+            (Walls::Die(d), FillMethod::Contract { target_density }) => (
+                d.geometry.top,
+                Vec3::new(0.0, 0.0, info.solid_volume / (d.area() * target_density)),
+            ),
             (Walls::Die(d), FillMethod::Pour) => (d.geometry.top, Vec3::zeros()),
             (Walls::Periodic(b), FillMethod::Contract { target_density }) => {
                 let phi = info.solid_volume / (b.size.x * b.size.y * b.size.z);
@@ -398,13 +457,28 @@ impl Simulation {
             });
         }
         if let Some(s) = sample {
-            let values = [s.kinetic_energy, s.relative_density, s.punch_stress, s.stress.norm()];
+            let values = [
+                s.kinetic_energy,
+                s.relative_density,
+                s.punch_stress,
+                s.stress.norm(),
+            ];
             if values.iter().any(|v| !v.is_finite()) {
-                return Err(RunError { message: format!("numerical instability: non-finite measurement {}", where_(0)) });
+                return Err(RunError {
+                    message: format!(
+                        "numerical instability: non-finite measurement {}",
+                        where_(0)
+                    ),
+                });
             }
             let walls = world.resource::<Walls>().clone();
             let bodies = world.resource::<SolverBodies>();
-            if let Some(i) = bodies.x.iter().zip(&bodies.r).position(|(x, r)| outside(&walls, x, *r)) {
+            if let Some(i) = bodies
+                .x
+                .iter()
+                .zip(&bodies.r)
+                .position(|(x, r)| outside(&walls, x, *r))
+            {
                 return Err(RunError {
                     message: format!(
                         "numerical instability: a particle left the container {}; reduce the time \
@@ -445,7 +519,9 @@ impl Simulation {
         sample: Sample,
         particles: bool,
     ) -> Result<(), Error> {
-        let io = |e: std::io::Error| RunError { message: format!("cannot write a recording: {e}") };
+        let io = |e: std::io::Error| RunError {
+            message: format!("cannot write a recording: {e}"),
+        };
         for r in recorders.iter_mut() {
             r.process(&sample).map_err(io)?;
         }
@@ -453,7 +529,10 @@ impl Simulation {
             let world = self.app.world_mut();
             let bodies = world.resource::<SolverBodies>().clone();
             let mut mean = vec![0.0; bodies.x.len()];
-            for (i, s) in world.query::<(&ParticleIndex, &ParticleStress)>().iter(world) {
+            for (i, s) in world
+                .query::<(&ParticleIndex, &ParticleStress)>()
+                .iter(world)
+            {
                 mean[i.0 as usize] = s.0.trace() / 3.0;
             }
             let snap = ParticleSnapshot {
@@ -479,7 +558,12 @@ impl Simulation {
         let mut summary = RunSummary::default();
         let every = self.pipeline.record.every;
         let particles_every = self.pipeline.record.particles_every;
-        let total_steps: u64 = self.plans.iter().filter(|p| p.name != "filling").map(|p| p.steps).sum();
+        let total_steps: u64 = self
+            .plans
+            .iter()
+            .filter(|p| p.name != "filling")
+            .map(|p| p.steps)
+            .sum();
         let mut steps_done = 0u64;
         let mut next_record = 0.0f64;
         let mut next_particles = 0.0f64;
@@ -493,7 +577,9 @@ impl Simulation {
             };
             for r in recorders.iter_mut() {
                 r.phase_started(plan.name, t_start, step_start)
-                    .map_err(|e| RunError { message: format!("cannot write a recording: {e}") })?;
+                    .map_err(|e| RunError {
+                        message: format!("cannot write a recording: {e}"),
+                    })?;
             }
             let mut warnings = Vec::new();
             let mut energies: Vec<(f64, f64)> = Vec::new();
@@ -520,12 +606,23 @@ impl Simulation {
                         }
                     }
                     self.step(StepMode::Advance);
-                    if self.app.world().resource::<StepTally>().non_finite.is_some() {
+                    if self
+                        .app
+                        .world()
+                        .resource::<StepTally>()
+                        .non_finite
+                        .is_some()
+                    {
                         self.health(None)?;
                     }
                     steps_done += 1;
                     if s % 256 == 0 {
-                        progress.update(plan.name, self.app.world().resource::<Process>().time, steps_done, total_steps);
+                        progress.update(
+                            plan.name,
+                            self.app.world().resource::<Process>().time,
+                            steps_done,
+                            total_steps,
+                        );
                     }
                 }
             }
@@ -534,7 +631,8 @@ impl Simulation {
             if sample.step != last_recorded_step {
                 energies.push((sample.kinetic_energy, sample.elastic_energy));
                 let time = sample.time;
-                let particles = time + 0.5 * plan.dt >= next_particles || k + 1 == self.pipeline.phases.len();
+                let particles =
+                    time + 0.5 * plan.dt >= next_particles || k + 1 == self.pipeline.phases.len();
                 if particles {
                     while next_particles <= time + 0.5 * plan.dt {
                         next_particles += particles_every;
@@ -547,7 +645,11 @@ impl Simulation {
             }
             let max_ratio = energy_ratio(&energies);
             let process = self.app.world().resource::<Process>().clone();
-            let duration = if plan.name == "filling" { process.filling_time } else { process.time - t_start };
+            let duration = if plan.name == "filling" {
+                process.filling_time
+            } else {
+                process.time - t_start
+            };
             let period_ratio = self.column_period() / plan.duration.max(f64::MIN_POSITIVE);
             if plan.name != "filling" && plan.duration > 0.0 {
                 let typical = median_energy_ratio(&energies);
@@ -558,7 +660,9 @@ impl Simulation {
                     ));
                 }
                 let ph = self.app.world().resource::<Process>().phase.clone();
-                let ramps = ph.is_some_and(|p| p.temperature.0 != p.temperature.1 || p.pressure.0 != p.pressure.1);
+                let ramps = ph.is_some_and(|p| {
+                    p.temperature.0 != p.temperature.1 || p.pressure.0 != p.pressure.1
+                });
                 if ramps && period_ratio > 0.05 && self.app.world().resource::<Walls>().is_die() {
                     warnings.push(format!(
                         "not quasi-static: the specimen's natural period is {:.1} % of the phase duration; lower the mass scaling",
@@ -581,7 +685,9 @@ impl Simulation {
             summary.phases.push(ps);
         }
         let world = self.app.world_mut();
-        world.resource_mut::<NextState<ProcessPhase>>().set(ProcessPhase::Finished);
+        world
+            .resource_mut::<NextState<ProcessPhase>>()
+            .set(ProcessPhase::Finished);
         world.run_schedule(StateTransition);
         Ok(summary)
     }
@@ -589,7 +695,9 @@ impl Simulation {
     /// Period of the specimen's lowest axial mode (die), s; 0 elsewhere.
     pub fn column_period(&self) -> f64 {
         let world = self.app.world();
-        let Walls::Die(d) = world.resource::<Walls>() else { return 0.0 };
+        let Walls::Die(d) = world.resource::<Walls>() else {
+            return 0.0;
+        };
         let info = world.resource::<SpecimenInfo>();
         let process = world.resource::<Process>();
         let m = &world.resource::<MaterialRes>().0;
@@ -617,7 +725,13 @@ impl Simulation {
         let mut settled = false;
         for s in 0..plan.steps {
             self.step(StepMode::Advance);
-            if self.app.world().resource::<StepTally>().non_finite.is_some() {
+            if self
+                .app
+                .world()
+                .resource::<StepTally>()
+                .non_finite
+                .is_some()
+            {
                 self.health(None)?;
             }
             if s % 200 == 199 {
@@ -640,7 +754,11 @@ impl Simulation {
                     fill.relaxing = true;
                     fill.gravity = 0.0;
                     let b = world.resource::<SolverBodies>();
-                    let highest = b.x.iter().zip(&b.r).map(|(x, r)| x.z + r).fold(0.0, f64::max);
+                    let highest =
+                        b.x.iter()
+                            .zip(&b.r)
+                            .map(|(x, r)| x.z + r)
+                            .fold(0.0, f64::max);
                     if let Walls::Die(d) = &mut *world.resource_mut::<Walls>() {
                         d.geometry.top = d.geometry.top.max(highest * 1.05);
                     }
@@ -677,7 +795,11 @@ impl Simulation {
 /// frictionless packing are dynamic by nature; a quasi-static run keeps the typical ratio small).
 fn median_energy_ratio(energies: &[(f64, f64)]) -> f64 {
     let e_max = energies.iter().map(|e| e.1).fold(0.0, f64::max);
-    let mut r: Vec<f64> = energies.iter().filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0).map(|e| e.0 / e.1).collect();
+    let mut r: Vec<f64> = energies
+        .iter()
+        .filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0)
+        .map(|e| e.0 / e.1)
+        .collect();
     if r.is_empty() {
         return 0.0;
     }

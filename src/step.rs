@@ -2,9 +2,9 @@
 
 use crate::components::*;
 use crate::config::Material;
-use crate::container::Walls;
 use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
+use crate::container::Walls;
 use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
 use crate::math::{Mat3, Vec3};
 use crate::measure::{Sample, kinetic_energy, principal, sphere_volume, stresses};
@@ -129,7 +129,9 @@ impl Plugin for StepPlugin {
         app.add_systems(
             PhysicsStep,
             (
-                (update_profiles, gather_bodies).chain().in_set(StepSet::Prepare),
+                (update_profiles, gather_bodies)
+                    .chain()
+                    .in_set(StepSet::Prepare),
                 update_neighbours.in_set(StepSet::Neighbours),
                 contact_forces.in_set(StepSet::ContactForces),
                 wall_forces.run_if(in_die).in_set(StepSet::WallForces),
@@ -202,12 +204,28 @@ struct PairPass<'a> {
 impl LawVisitor for PairPass<'_> {
     type Output = PairTally;
     fn visit<L: ContactLaw>(self, law: L) -> PairTally {
-        let PairPass { bodies, f, contacts, walls, mass_scaling: s, dt, commit } = self;
+        let PairPass {
+            bodies,
+            f,
+            contacts,
+            walls,
+            mass_scaling: s,
+            dt,
+            commit,
+        } = self;
         match (walls, commit) {
-            (Walls::Periodic(p), true) => pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, s, dt),
-            (Walls::Periodic(p), false) => pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, s, dt),
-            (_, true) => pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, s, dt),
-            (_, false) => pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, s, dt),
+            (Walls::Periodic(p), true) => {
+                pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, s, dt)
+            }
+            (Walls::Periodic(p), false) => {
+                pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, s, dt)
+            }
+            (_, true) => {
+                pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, s, dt)
+            }
+            (_, false) => {
+                pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, s, dt)
+            }
         }
     }
 }
@@ -222,7 +240,10 @@ fn contact_forces(
 ) {
     let mut f = std::mem::take(&mut bodies.f);
     f.iter_mut().for_each(|x| *x = Vec3::zeros());
-    let ctx = LawContext { material: &material.0, temperature: process.temperature };
+    let ctx = LawContext {
+        material: &material.0,
+        temperature: process.temperature,
+    };
     let pass = PairPass {
         bodies: &bodies,
         f: &mut f,
@@ -244,7 +265,10 @@ fn wall_forces(
     material: Res<MaterialRes>,
 ) {
     let Walls::Die(die) = &mut *walls else { return };
-    let law = KelvinVoigt::new(&LawContext { material: &material.0, temperature: process.temperature });
+    let law = KelvinVoigt::new(&LawContext {
+        material: &material.0,
+        temperature: process.temperature,
+    });
     let mut f = std::mem::take(&mut bodies.f);
     let t = die_wall_forces(&die.geometry, &law, &bodies, &mut f, process.mass_scaling);
     bodies.f = f;
@@ -260,7 +284,10 @@ pub fn gravity(mut bodies: ResMut<SolverBodies>, process: Res<Process>) {
     }
 }
 
-pub fn external_forces(mut bodies: ResMut<SolverBodies>, q: Query<(&ParticleIndex, &ExternalForce)>) {
+pub fn external_forces(
+    mut bodies: ResMut<SolverBodies>,
+    q: Query<(&ParticleIndex, &ExternalForce)>,
+) {
     for (i, e) in &q {
         bodies.f[i.0 as usize] += e.0;
     }
@@ -315,11 +342,21 @@ fn measure(
     mut sample: ResMut<Sample>,
     mut q: Query<(&ParticleIndex, &mut ParticleStress)>,
 ) {
-    let law = KelvinVoigt::new(&LawContext { material: &material.0, temperature: process.temperature });
+    let law = KelvinVoigt::new(&LawContext {
+        material: &material.0,
+        temperature: process.temperature,
+    });
     let k = material.0.contact_stiffness;
     let s = process.mass_scaling;
     let res = match &*walls {
-        Walls::Die(d) => stresses(&FreeSpace, &bodies, &contacts, Some((&d.geometry, &law)), s, k),
+        Walls::Die(d) => stresses(
+            &FreeSpace,
+            &bodies,
+            &contacts,
+            Some((&d.geometry, &law)),
+            s,
+            k,
+        ),
         Walls::Periodic(p) => stresses(p, &bodies, &contacts, None, s, k),
         Walls::Open => stresses(&FreeSpace, &bodies, &contacts, None, s, k),
     };
@@ -354,7 +391,10 @@ fn measure(
         kinetic_energy: kinetic_energy(&bodies, s),
         elastic_energy: res.elastic_energy,
         wall_traction,
-        max_relative_overlap: tally.pairs.max_relative_overlap.max(tally.walls.max_relative_overlap),
+        max_relative_overlap: tally
+            .pairs
+            .max_relative_overlap
+            .max(tally.walls.max_relative_overlap),
     };
 }
 

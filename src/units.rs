@@ -14,5 +14,9 @@ pub fn celsius(k: f64) -> String {
 }
 /// Seconds as a short duration.
 pub fn duration(s: f64) -> String {
-    if s >= 120.0 { format!("{:.1} min", s / 60.0) } else { format!("{s:.3} s") }
+    if s >= 120.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{s:.3} s")
+    }
 }

@@ -15,8 +15,11 @@ const V0: f64 = 0.1;
 fn closed_form(zeta: f64, m_star: f64, k: f64) -> (f64, f64) {
     let w0 = (k / m_star).sqrt();
     let wd = w0 * (1.0 - zeta * zeta).sqrt();
-    let t_end = (std::f64::consts::PI - (2.0 * zeta * (1.0 - zeta * zeta).sqrt()).atan2(1.0 - 2.0 * zeta * zeta)) / wd;
-    let udot = (-zeta * w0 * t_end).exp() * ((wd * t_end).cos() - zeta * w0 / wd * (wd * t_end).sin());
+    let t_end = (std::f64::consts::PI
+        - (2.0 * zeta * (1.0 - zeta * zeta).sqrt()).atan2(1.0 - 2.0 * zeta * zeta))
+        / wd;
+    let udot =
+        (-zeta * w0 * t_end).exp() * ((wd * t_end).cos() - zeta * w0 / wd * (wd * t_end).sin());
     (t_end, -udot)
 }
 
@@ -51,7 +54,10 @@ fn collide(zeta: f64) -> (f64, f64, f64, f64) {
     sim.step(StepMode::Evaluate);
     let v_rel = (bodies(&sim).v[1] - bodies(&sim).v[0]).x;
     let e = v_rel / V0;
-    assert!(min_force >= 0.0, "the compaction contact pulled: {min_force}");
+    assert!(
+        min_force >= 0.0,
+        "the compaction contact pulled: {min_force}"
+    );
     (in_contact as f64 * dt, t_expected, e, e_expected)
 }
 
@@ -59,8 +65,14 @@ fn collide(zeta: f64) -> (f64, f64, f64, f64) {
 fn head_on_collision_matches_the_damped_oscillator_for_three_damping_ratios() {
     for zeta in [0.05, 0.2, 0.5] {
         let (t, t_exp, e, e_exp) = collide(zeta);
-        assert!((e / e_exp - 1.0).abs() < 0.005, "ζ = {zeta}: restitution {e} vs {e_exp}");
-        assert!((t / t_exp - 1.0).abs() < 0.01, "ζ = {zeta}: duration {t} vs {t_exp}");
+        assert!(
+            (e / e_exp - 1.0).abs() < 0.005,
+            "ζ = {zeta}: restitution {e} vs {e_exp}"
+        );
+        assert!(
+            (t / t_exp - 1.0).abs() < 0.01,
+            "ζ = {zeta}: duration {t} vs {t_exp}"
+        );
     }
 }
 
@@ -90,7 +102,10 @@ fn separating_spheres_feel_no_attraction() {
         let f = contacts(&sim).force.first().copied().unwrap_or(0.0);
         assert!(f >= 0.0, "attractive force {f}");
         let speed = (bodies(&sim).v[1] - bodies(&sim).v[0]).x;
-        assert!(speed >= last_speed - 1e-15, "separation slowed: {speed} < {last_speed}");
+        assert!(
+            speed >= last_speed - 1e-15,
+            "separation slowed: {speed} < {last_speed}"
+        );
         last_speed = speed;
     }
 }

@@ -1,6 +1,7 @@
 //! Whole processes in a small die: the punch follows the applied pressure, particles stay in
 //! the die, density rises while sintering, and the same pipeline gives the same state.
 
+use sinterdem::Simulation;
 use sinterdem::config::{LoadedPipeline, load_pipeline};
 use sinterdem::contact::LawChoice;
 use sinterdem::forces::SolverBodies;
@@ -8,11 +9,16 @@ use sinterdem::measure::Sample;
 use sinterdem::neighbour::ContactList;
 use sinterdem::process::{Process, StepMode};
 use sinterdem::sim::RunSummary;
-use sinterdem::Simulation;
 use std::path::Path;
 
 fn load(name: &str) -> LoadedPipeline {
-    load_pipeline(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines").join(name), &[]).unwrap()
+    load_pipeline(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/pipelines")
+            .join(name),
+        &[],
+    )
+    .unwrap()
 }
 
 fn run(loaded: &LoadedPipeline) -> (Simulation, RunSummary) {
@@ -31,16 +37,37 @@ fn punch_stress_matches_applied_pressure_at_hold_and_particles_stay_in_the_die()
     let hold = &summary.phases[2];
     assert_eq!(hold.name, "compaction");
     let s = &hold.last;
-    assert!((s.punch_stress / 30e6 - 1.0).abs() < 0.01, "punch stress {} at the hold", s.punch_stress);
+    assert!(
+        (s.punch_stress / 30e6 - 1.0).abs() < 0.01,
+        "punch stress {} at the hold",
+        s.punch_stress
+    );
     // the specimen stress is in equilibrium with the punch (eq. 25)
-    assert!((-s.axial() / s.punch_stress - 1.0).abs() < 0.01, "σ_zz {} vs punch {}", s.axial(), s.punch_stress);
+    assert!(
+        (-s.axial() / s.punch_stress - 1.0).abs() < 0.01,
+        "σ_zz {} vs punch {}",
+        s.axial(),
+        s.punch_stress
+    );
     // radial stress against the die-wall traction
-    assert!((-s.radial() / s.wall_traction - 1.0).abs() < 0.03, "σ_rr {} vs wall {}", s.radial(), s.wall_traction);
+    assert!(
+        (-s.radial() / s.wall_traction - 1.0).abs() < 0.03,
+        "σ_rr {} vs wall {}",
+        s.radial(),
+        s.wall_traction
+    );
     sim.step(StepMode::Evaluate);
-    let walls = sim.app.world().resource::<sinterdem::container::Walls>().clone();
+    let walls = sim
+        .app
+        .world()
+        .resource::<sinterdem::container::Walls>()
+        .clone();
     let b = sim.app.world().resource::<SolverBodies>();
     for (i, (x, r)) in b.x.iter().zip(&b.r).enumerate() {
-        assert!(!sinterdem::container::outside(&walls, x, 0.05 * r), "particle {i} left the die: {x:?}");
+        assert!(
+            !sinterdem::container::outside(&walls, x, 0.05 * r),
+            "particle {i} left the die: {x:?}"
+        );
     }
     // unloading ends near zero stress
     assert!(summary.phases[3].last.punch_stress.abs() < 0.05 * 30e6);
@@ -83,18 +110,31 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
     let hold = phase_samples(&summary, "sintering");
     assert!(hold.len() > 10);
     for w in hold.windows(2) {
-        assert!(w[1].relative_density >= w[0].relative_density - 1e-6, "density fell: {} → {}", w[0].relative_density, w[1].relative_density);
+        assert!(
+            w[1].relative_density >= w[0].relative_density - 1e-6,
+            "density fell: {} → {}",
+            w[0].relative_density,
+            w[1].relative_density
+        );
     }
     // the first tenth of the hold is the paper's "initial stage of sintering", where the
     // densification rate changes fastest and the punch lags (see the issue note): from there on
     // the punch stress must follow the applied pressure within 2 %
     let t0 = hold[0].time;
     for s in hold.iter().filter(|s| s.time >= t0 + 30.0) {
-        assert!((s.punch_stress / 30e6 - 1.0).abs() < 0.02, "punch stress {} at t = {}", s.punch_stress, s.time);
+        assert!(
+            (s.punch_stress / 30e6 - 1.0).abs() < 0.02,
+            "punch stress {} at t = {}",
+            s.punch_stress,
+            s.time
+        );
     }
     let green = summary.phases[1].last.relative_density;
     let sintered = summary.phases[3].last.relative_density;
-    assert!(sintered > green + 0.02, "green {green}, sintered {sintered}");
+    assert!(
+        sintered > green + 0.02,
+        "green {green}, sintered {sintered}"
+    );
     let _ = sim.app.world().resource::<ContactList>();
 }
 

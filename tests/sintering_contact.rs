@@ -27,14 +27,24 @@ fn test_material(min_neck: f64, diffusion: f64) -> Material {
 }
 
 fn geometry(u: f64, rate: f64, dt: f64) -> PairGeometry {
-    PairGeometry { overlap: u, approach_rate: rate, r_star: 2.5e-6, r_min: 5e-6, reduced_mass: 1.0, dt }
+    PairGeometry {
+        overlap: u,
+        approach_rate: rate,
+        r_star: 2.5e-6,
+        r_min: 5e-6,
+        reduced_mass: 1.0,
+        dt,
+    }
 }
 
 #[test]
 fn maxwell_element_under_constant_velocity_follows_the_closed_form() {
     // a_min = 0.5 R* dominates for tiny overlaps, so η is constant
     let m = test_material(0.5, 1.85e-20);
-    let law = Sintering::new(&LawContext { material: &m, temperature: 1673.15 });
+    let law = Sintering::new(&LawContext {
+        material: &m,
+        temperature: 1673.15,
+    });
     let a = law.neck_radius(1e-12, 2.5e-6, 5e-6);
     let eta = law.viscosity(a);
     let k = m.contact_stiffness;
@@ -42,28 +52,42 @@ fn maxwell_element_under_constant_velocity_follows_the_closed_form() {
     let f_sint = law.driving_force(a, 2.5e-6);
     let v = 1e-3 * 2.5e-6 / tau / 16.0 / 100.0; // stays well inside the a_min regime
     let dt = tau / 50.0;
-    let mut s = ContactState { touching: true, ..Default::default() };
+    let mut s = ContactState {
+        touching: true,
+        ..Default::default()
+    };
     let mut u = 0.0;
     for n in 1..=1000 {
         u += v * dt;
         let f = law.normal_force::<true>(&geometry(u, v, dt), &mut s) + f_sint;
         let t = n as f64 * dt;
         let exact = eta * v * (1.0 - (-t / tau).exp());
-        assert!((f - exact).abs() <= 1e-6 * exact.abs(), "t = {t}: {f} vs {exact}");
+        assert!(
+            (f - exact).abs() <= 1e-6 * exact.abs(),
+            "t = {t}: {f} vs {exact}"
+        );
     }
 }
 
 #[test]
 fn maxwell_element_under_constant_force_creeps_at_force_over_viscosity() {
     let m = test_material(0.5, 1.85e-20);
-    let law = Sintering::new(&LawContext { material: &m, temperature: 1673.15 });
+    let law = Sintering::new(&LawContext {
+        material: &m,
+        temperature: 1673.15,
+    });
     let k = m.contact_stiffness;
     let a = law.neck_radius(1e-12, 2.5e-6, 5e-6);
     let eta = law.viscosity(a);
     let f_sint = law.driving_force(a, 2.5e-6);
     let force = 1e-6; // spring force held constant: u(t) = F/k + F t / η
     let u0 = force / k;
-    let mut s = ContactState { touching: true, prev_overlap: u0, rest_overlap: 0.0, bonded: false };
+    let mut s = ContactState {
+        touching: true,
+        prev_overlap: u0,
+        rest_overlap: 0.0,
+        bonded: false,
+    };
     let dt = eta / k * 3.0; // steps far longer than the relaxation time: no stability limit
     let mut u = u0;
     for n in 1..=200 {
@@ -76,7 +100,10 @@ fn maxwell_element_under_constant_force_creeps_at_force_over_viscosity() {
         let t = n as f64 * dt;
         let exact_u = force / k + force * t / eta;
         assert!((f - force).abs() <= 1e-6 * force, "force drifted: {f}");
-        assert!((u - exact_u).abs() <= 1e-6 * exact_u, "u = {u} vs {exact_u}");
+        assert!(
+            (u - exact_u).abs() <= 1e-6 * exact_u,
+            "u = {u} vs {exact_u}"
+        );
         assert!((s.rest_overlap - force * t / eta).abs() <= 1e-6 * exact_u);
     }
 }
@@ -90,7 +117,8 @@ fn boundary_diffusion_at_the_reference_temperature_equals_table_1() {
     let db = effective_diffusion(m, 1673.15);
     assert!((db - 1.85e-20 * 1.2e-29 / (1.380649e-23 * 1673.15)).abs() < 1e-12 * db);
     // Arrhenius: lower at lower temperature
-    let expected = 1.85e-20 * (-3.0e5 / sinterdem::config::GAS_CONSTANT * (1.0 / 1273.15 - 1.0 / 1673.15)).exp();
+    let expected = 1.85e-20
+        * (-3.0e5 / sinterdem::config::GAS_CONSTANT * (1.0 / 1273.15 - 1.0 / 1673.15)).exp();
     assert!((m.boundary_diffusion.at(1273.15) / expected - 1.0).abs() < 1e-12);
 }
 
@@ -116,15 +144,23 @@ impl PairModel {
     }
     fn time_to(&self, u0: f64, u1: f64) -> f64 {
         let n = 4000;
-        let g = [(-0.861136311594053, 0.347854845137454), (-0.339981043584856, 0.652145154862546),
-                 (0.339981043584856, 0.652145154862546), (0.861136311594053, 0.347854845137454)];
+        let g = [
+            (-0.861136311594053, 0.347854845137454),
+            (-0.339981043584856, 0.652145154862546),
+            (0.339981043584856, 0.652145154862546),
+            (0.861136311594053, 0.347854845137454),
+        ];
         let ratio = (u1 / u0).powf(1.0 / n as f64);
         let mut t = 0.0;
         let mut a = u0;
         for _ in 0..n {
             let b = a * ratio;
             let (m, h) = (0.5 * (a + b), 0.5 * (b - a));
-            t += g.iter().map(|(x, w)| w * self.integrand(m + h * x)).sum::<f64>() * h;
+            t += g
+                .iter()
+                .map(|(x, w)| w * self.integrand(m + h * x))
+                .sum::<f64>()
+                * h;
             a = b;
         }
         t
@@ -136,7 +172,10 @@ fn two_free_spheres_sinter_as_the_independent_quadrature_and_stop_at_the_equilib
     let r = 5.0e-6;
     let diffusion = 1.0e-15;
     let m = test_material(0.01, diffusion);
-    let law = Sintering::new(&LawContext { material: &m, temperature: 1673.15 });
+    let law = Sintering::new(&LawContext {
+        material: &m,
+        temperature: 1673.15,
+    });
     let r_star = r / 2.0;
     let k = m.contact_stiffness;
     // start in equilibrium: k u0 = F_sint(a(u0))
@@ -144,7 +183,13 @@ fn two_free_spheres_sinter_as_the_independent_quadrature_and_stop_at_the_equilib
     for _ in 0..50 {
         u0 = law.driving_force(law.neck_radius(u0, r_star, r), r_star) / k;
     }
-    let model = PairModel { law, k, r_star, r, pi_gamma_sin: std::f64::consts::PI * 1.57 * (64.5f64).to_radians().sin() };
+    let model = PairModel {
+        law,
+        k,
+        r_star,
+        r,
+        pi_gamma_sin: std::f64::consts::PI * 1.57 * (64.5f64).to_radians().sin(),
+    };
     let a_eq = law.equilibrium_neck(r);
     let u_eq = a_eq * a_eq / (4.0 * r_star);
     let t_eq = model.time_to(u0, u_eq);
@@ -174,7 +219,11 @@ fn two_free_spheres_sinter_as_the_independent_quadrature_and_stop_at_the_equilib
             let (mut lo, mut hi) = (u0, u_eq);
             for _ in 0..60 {
                 let mid = 0.5 * (lo + hi);
-                if model.time_to(u0, mid) < t { lo = mid } else { hi = mid }
+                if model.time_to(u0, mid) < t {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
             }
             let u_ode = 0.5 * (lo + hi);
             worst = worst.max((u_dem / u_ode - 1.0).abs());
@@ -185,8 +234,14 @@ fn two_free_spheres_sinter_as_the_independent_quadrature_and_stop_at_the_equilib
     let b = bodies(&sim);
     let u_end = 2.0 * r - (b.x[1] - b.x[0]).norm();
     let a_end = (4.0 * r_star * u_end).sqrt();
-    assert!(contacts(&sim).state[0].bonded, "the neck should have reached equilibrium");
-    assert!((a_end / a_eq - 1.0).abs() < 0.005, "final neck {a_end} vs a_eq {a_eq}");
+    assert!(
+        contacts(&sim).state[0].bonded,
+        "the neck should have reached equilibrium"
+    );
+    assert!(
+        (a_end / a_eq - 1.0).abs() < 0.005,
+        "final neck {a_end} vs a_eq {a_eq}"
+    );
 }
 
 #[test]
@@ -208,16 +263,25 @@ fn spheres_under_a_constant_force_approach_at_force_plus_driving_force_over_visc
     let mut sim = sim_from(&text);
     {
         let world = sim.app.world_mut();
-        let ents: Vec<_> = world.query::<(bevy_ecs::entity::Entity, &ParticleIndex)>().iter(world).map(|(e, i)| (e, i.0)).collect();
+        let ents: Vec<_> = world
+            .query::<(bevy_ecs::entity::Entity, &ParticleIndex)>()
+            .iter(world)
+            .map(|(e, i)| (e, i.0))
+            .collect();
         for (e, i) in ents {
             let sign = if i == 0 { 1.0 } else { -1.0 };
-            world.entity_mut(e).insert(ExternalForce(Vec3::new(sign * force, 0.0, 0.0)));
+            world
+                .entity_mut(e)
+                .insert(ExternalForce(Vec3::new(sign * force, 0.0, 0.0)));
         }
     }
     sim.begin_phase(0);
     let dt = sim.plans[0].dt;
     let m = test_material(0.01, diffusion);
-    let law = Sintering::new(&LawContext { material: &m, temperature: 1673.15 });
+    let law = Sintering::new(&LawContext {
+        material: &m,
+        temperature: 1673.15,
+    });
     let overlap = |sim: &sinterdem::Simulation| {
         let b = bodies(sim);
         2.0 * r - (b.x[1] - b.x[0]).norm()
@@ -235,7 +299,10 @@ fn spheres_under_a_constant_force_approach_at_force_plus_driving_force_over_visc
             let um = 0.5 * (u + prev);
             let a = law.neck_radius(um, r / 2.0, r);
             let expected = (force + law.driving_force(a, r / 2.0)) / law.viscosity(a);
-            assert!((rate / expected - 1.0).abs() < 0.01, "step {n}: rate {rate} vs {expected}");
+            assert!(
+                (rate / expected - 1.0).abs() < 0.01,
+                "step {n}: rate {rate} vs {expected}"
+            );
             checked += 1;
         }
         if n % 500 == 0 {

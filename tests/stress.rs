@@ -3,9 +3,9 @@
 
 mod common;
 use common::*;
+use sinterdem::Simulation;
 use sinterdem::measure::Sample;
 use sinterdem::process::StepMode;
-use sinterdem::Simulation;
 
 fn sample(sim: &mut Simulation) -> Sample {
     sim.evaluate()
@@ -30,13 +30,20 @@ fn particle_stress_of_a_sphere_under_known_forces_equals_the_hand_computed_tenso
     sim.begin_phase(0);
     sim.step(StepMode::Evaluate);
     let world = sim.app.world_mut();
-    let mut q = world.query::<(&sinterdem::components::ParticleIndex, &sinterdem::components::ParticleStress)>();
-    let centre = q.iter(world).find(|(i, _)| i.0 == 0).unwrap().1 .0;
+    let mut q = world.query::<(
+        &sinterdem::components::ParticleIndex,
+        &sinterdem::components::ParticleStress,
+    )>();
+    let centre = q.iter(world).find(|(i, _)| i.0 == 0).unwrap().1.0;
     // by hand: two contacts, s = ±(r − u/2) x̂, F = ∓ k u x̂ on the centre sphere
     let f = 1.0e5 * u;
     let vp = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let expected_xx = -2.0 * (r - u / 2.0) * f / vp;
-    assert!((centre[(0, 0)] / expected_xx - 1.0).abs() < 1e-12, "{} vs {expected_xx}", centre[(0, 0)]);
+    assert!(
+        (centre[(0, 0)] / expected_xx - 1.0).abs() < 1e-12,
+        "{} vs {expected_xx}",
+        centre[(0, 0)]
+    );
     for (i, j) in [(0, 1), (0, 2), (1, 1), (1, 2), (2, 2), (1, 0)] {
         assert_eq!(centre[(i, j)], 0.0);
     }
@@ -52,13 +59,29 @@ fn both_averages_agree_to_round_off_in_a_die() {
     let mut sim = Simulation::new(&loaded).unwrap();
     let summary = sim.run(&mut [], &mut ()).unwrap();
     for s in summary.samples.iter().filter(|s| s.contacts > 0) {
-        assert!(rel_diff(&s.stress, &s.stress_by_particles) < 1e-12, "t = {}", s.time);
+        assert!(
+            rel_diff(&s.stress, &s.stress_by_particles) < 1e-12,
+            "t = {}",
+            s.time
+        );
     }
 }
 
 fn dense_periodic(zeta: f64, duration: f64) -> Simulation {
-    let first = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/dense_1751.csv")).unwrap();
-    let side: f64 = first.lines().next().unwrap().split_whitespace().nth(4).unwrap().parse().unwrap();
+    let first = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/dense_1751.csv"
+    ))
+    .unwrap();
+    let side: f64 = first
+        .lines()
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .nth(4)
+        .unwrap()
+        .parse()
+        .unwrap();
     let text = format!(
         "Pipeline(name: \"dense\", material: Material(name: \"bench\", density: 5910.0, contact_stiffness: 1.0e4, \
            damping_ratio: {zeta}), \
@@ -95,10 +118,19 @@ fn isotropically_compressed_periodic_packing_carries_a_hydrostatic_stress() {
     for i in 0..3 {
         for j in 0..3 {
             let expected = if i == j { -p } else { 0.0 };
-            assert!((s.stress[(i, j)] - expected).abs() <= 0.03 * p, "σ[{i}{j}] = {} vs {expected}", s.stress[(i, j)]);
+            assert!(
+                (s.stress[(i, j)] - expected).abs() <= 0.03 * p,
+                "σ[{i}{j}] = {} vs {expected}",
+                s.stress[(i, j)]
+            );
         }
     }
-    assert!(s.kinetic_energy < 1e-3 * s.elastic_energy, "not at rest: {} vs {}", s.kinetic_energy, s.elastic_energy);
+    assert!(
+        s.kinetic_energy < 1e-3 * s.elastic_energy,
+        "not at rest: {} vs {}",
+        s.kinetic_energy,
+        s.elastic_energy
+    );
 }
 
 #[test]
@@ -120,6 +152,11 @@ fn periodic_contacts_across_the_box_faces_match_the_same_pair_inside() {
     sim.step(StepMode::Evaluate);
     let b = bodies(&sim);
     assert!(b.f[0].x > 0.0);
-    assert!((b.f[0] - b.f[2]).norm() <= 1e-9 * b.f[2].norm(), "{:?} vs {:?}", b.f[0], b.f[2]);
+    assert!(
+        (b.f[0] - b.f[2]).norm() <= 1e-9 * b.f[2].norm(),
+        "{:?} vs {:?}",
+        b.f[0],
+        b.f[2]
+    );
     assert!((b.f[1] - b.f[3]).norm() <= 1e-9 * b.f[3].norm());
 }

@@ -81,7 +81,11 @@ impl ContactLaw for Sintering {
             pi_gamma: std::f64::consts::PI * m.surface_energy,
             sin_half: half.sin(),
             one_minus_cos_half: 1.0 - half.cos(),
-            eta_per_a4: if db > 0.0 { std::f64::consts::PI / (8.0 * db) } else { f64::INFINITY },
+            eta_per_a4: if db > 0.0 {
+                std::f64::consts::PI / (8.0 * db)
+            } else {
+                f64::INFINITY
+            },
             min_neck_fraction: m.min_neck_radius,
         }
     }
@@ -96,7 +100,11 @@ impl ContactLaw for Sintering {
             return k * (g.overlap - s.rest_overlap);
         }
         // a contact new in this step starts as a neck of its current overlap
-        let prev = if s.touching { s.prev_overlap } else { g.overlap };
+        let prev = if s.touching {
+            s.prev_overlap
+        } else {
+            g.overlap
+        };
         let neck = self.neck_radius(g.overlap, g.r_star, g.r_min);
         let eta = self.viscosity(neck);
         let spring_before = k * (prev - s.rest_overlap);

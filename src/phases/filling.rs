@@ -12,13 +12,13 @@
 //! just touching the highest particle. Its clock is its own: process time stays at 0.
 
 use super::ProcessPhase;
+use crate::components::Position;
 use crate::config::FillMethod;
 use crate::container::Walls;
 use crate::forces::SolverBodies;
 use crate::math::Vec3;
 use crate::neighbour::{PeriodicSpace, VerletList};
 use crate::process::Process;
-use crate::components::Position;
 use crate::step::{PhysicsStep, StepSet, advancing};
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
@@ -66,9 +66,17 @@ impl Plugin for FillingPlugin {
     }
 }
 
-fn deposition_forces(mut bodies: ResMut<SolverBodies>, fill: Res<FillingState>, process: Res<Process>) {
+fn deposition_forces(
+    mut bodies: ResMut<SolverBodies>,
+    fill: Res<FillingState>,
+    process: Res<Process>,
+) {
     let s = process.mass_scaling;
-    let g = if matches!(fill.method, FillMethod::Pour) { fill.gravity } else { 0.0 };
+    let g = if matches!(fill.method, FillMethod::Pour) {
+        fill.gravity
+    } else {
+        0.0
+    };
     let b = &mut *bodies;
     for ((f, m), v) in b.f.iter_mut().zip(&b.m).zip(&b.v) {
         let inertia = m * s;

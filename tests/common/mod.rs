@@ -1,10 +1,10 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use sinterdem::Simulation;
 use sinterdem::config::parse_pipeline;
 use sinterdem::forces::SolverBodies;
 use sinterdem::neighbour::ContactList;
-use sinterdem::Simulation;
 use std::path::Path;
 
 /// A simulation from RON text.

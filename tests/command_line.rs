@@ -1,0 +1,171 @@
+//! The command line (SPEC §3): exit codes, error messages naming file, line, column and field,
+//! `check`, `--set`, and the cold-compaction pipeline's recorded output.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn sinterdem(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sinterdem-test-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn pipeline_with(name: &str, from: &str, to: &str) -> PathBuf {
+    let src = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron"),
+    )
+    .unwrap();
+    assert!(src.contains(from), "{from}");
+    let path = scratch(name).join("bad.ron");
+    std::fs::write(&path, src.replacen(from, to, 1)).unwrap();
+    path
+}
+
+fn line_of(path: &Path, needle: &str) -> usize {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .position(|l| l.contains(needle))
+        .unwrap()
+        + 1
+}
+
+#[test]
+fn misspelt_field_exits_2_naming_line_and_field() {
+    let p = pipeline_with("misspelt", "contact_stiffness:", "contact_stifness:");
+    let (code, _, err) = sinterdem(&[
+        "run",
+        p.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        scratch("o1").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    let line = line_of(&p, "contact_stifness");
+    assert!(err.contains(&format!("bad.ron:{line}:")), "{err}");
+    assert!(err.contains("contact_stifness"), "{err}");
+}
+
+#[test]
+fn negative_size_exits_2_naming_the_field_and_its_line() {
+    let p = pipeline_with(
+        "negative",
+        "Die(diameter: 100.0e-6)",
+        "Die(diameter: -100.0e-6)",
+    );
+    let (code, _, err) = sinterdem(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    let line = line_of(&p, "diameter: -100");
+    assert!(
+        err.contains(&format!("bad.ron:{line}:")) && err.contains("container.diameter"),
+        "{err}"
+    );
+}
+
+#[test]
+fn wrong_type_missing_field_and_unknown_phase_exit_2() {
+    for (from, to, needle) in [
+        ("count: 300", "count: \"many\"", "count"),
+        ("density: 5910.0, ", "", "density"),
+        ("Unloading(duration", "Unloadin(duration", "Unloadin"),
+    ] {
+        let p = pipeline_with("types", from, to);
+        let (code, _, err) = sinterdem(&["check", p.to_str().unwrap()]);
+        assert_eq!(code, 2, "{from}: {err}");
+        assert!(
+            err.contains("bad.ron:") && err.contains(needle),
+            "{from}: {err}"
+        );
+    }
+}
+
+#[test]
+fn unknown_contact_law_lists_the_registered_names() {
+    let p = pipeline_with(
+        "law",
+        "Compaction(duration: 10.0)",
+        "Compaction(duration: 10.0, contact: \"hertz\")",
+    );
+    let (code, _, err) = sinterdem(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("kelvin_voigt")
+            && err.contains("sintering")
+            && err.contains("phases.2.contact"),
+        "{err}"
+    );
+}
+
+#[test]
+fn fixed_step_above_the_stable_limit_is_refused_with_the_limit() {
+    let p = pipeline_with(
+        "dt",
+        "time_step: Auto(safety: 0.2)",
+        "time_step: Fixed(1.0)",
+    );
+    let (code, _, err) = sinterdem(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("stable limit") && err.contains("integrator.time_step"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_set_path_and_missing_file_exit_2() {
+    let (code, _, err) = sinterdem(&["check", "--set", "integrator.mass_scalin=1e11"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, _) = sinterdem(&["check", "/nonexistent/pipeline.ron"]);
+    assert_eq!(code, 2);
+}
+
+#[test]
+fn check_prints_the_time_steps_of_every_phase() {
+    let (code, out, err) = sinterdem(&["check", "--set", "powder.count=200"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("critical") && out.contains("sintering") && out.contains("particles  200"),
+        "{out}"
+    );
+}
+
+#[test]
+fn cold_compaction_pipeline_reaches_30_mpa_at_the_end_of_compaction() {
+    let out = scratch("cold");
+    let pipeline = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/cold_compaction.ron");
+    let (code, _, err) = sinterdem(&[
+        "run",
+        pipeline.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let csv = std::fs::read_to_string(out.join("cold_compaction.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let last_compaction = rows
+        .iter()
+        .filter(|r| r[col("phase")] == "compaction")
+        .last()
+        .unwrap();
+    let punch: f64 = last_compaction[col("punch_stress")].parse().unwrap();
+    assert!((punch / 30e6 - 1.0).abs() < 0.01, "punch stress {punch}");
+    let phases: Vec<&str> = rows.iter().map(|r| r[col("phase")]).collect();
+    assert_eq!(phases.first(), Some(&"filling"));
+    assert_eq!(phases.last(), Some(&"unloading"));
+}
