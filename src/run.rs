@@ -34,6 +34,11 @@ pub fn open_recorders(
         )
     })?;
     let mut out: Vec<Box<dyn Recorder>> = Vec::new();
+    for (asked, what) in [(p.record.rerun, "Rerun (.rrd)"), (p.record.mcap, "MCAP")] {
+        if asked {
+            eprintln!("note: the {what} recorder is not part of this build yet; writing CSV only");
+        }
+    }
     if p.record.csv {
         let path = out_dir.join(format!("{}.csv", p.name));
         let csv = CsvRecorder::create(&path)
