@@ -206,8 +206,6 @@ impl VerletList {
             (out, m)
         };
         let space = periodic.map(PeriodicSpace::new);
-        let start_of_i = contacts.new_pairs.len();
-        let _ = start_of_i;
         for i in 0..n {
             let seg = contacts.new_pairs.len();
             let p = &x[i];

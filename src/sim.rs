@@ -429,6 +429,21 @@ impl Simulation {
         world.resource_mut::<Process>().mode = StepMode::Advance;
     }
 
+    /// One advancing step, failing on a non-finite position.
+    fn advance_checked(&mut self) -> Result<(), RunError> {
+        self.step(StepMode::Advance);
+        if self
+            .app
+            .world()
+            .resource::<StepTally>()
+            .non_finite
+            .is_some()
+        {
+            self.health(None)?;
+        }
+        Ok(())
+    }
+
     /// Evaluate the current state (forces and measurement, nothing moves) and return the sample.
     pub fn evaluate(&mut self) -> Sample {
         self.step(StepMode::Evaluate);
@@ -605,16 +620,7 @@ impl Simulation {
                             next_record += every;
                         }
                     }
-                    self.step(StepMode::Advance);
-                    if self
-                        .app
-                        .world()
-                        .resource::<StepTally>()
-                        .non_finite
-                        .is_some()
-                    {
-                        self.health(None)?;
-                    }
+                    self.advance_checked()?;
                     steps_done += 1;
                     if s % 256 == 0 {
                         progress.update(
@@ -724,16 +730,7 @@ impl Simulation {
     ) -> Result<(), Error> {
         let mut settled = false;
         for s in 0..plan.steps {
-            self.step(StepMode::Advance);
-            if self
-                .app
-                .world()
-                .resource::<StepTally>()
-                .non_finite
-                .is_some()
-            {
-                self.health(None)?;
-            }
+            self.advance_checked()?;
             if s % 200 == 199 {
                 let world = self.app.world();
                 let fill = world.resource::<FillingState>();
