@@ -61,8 +61,9 @@ impl DieState {
 /// where `K = M A / H` estimates the axial stiffness of the specimen from the constrained
 /// modulus of a random packing of linear springs, `M = 3 Z φ k_n / (10 π r̄)` (with the current
 /// coordination `Z` and density `φ`), and `τ` is the period `4H/c` of the specimen's lowest
-/// axial mode for a dense packing (`Z = 6`, `φ = 0.6`, `c = √(M/(φ ρ S))`), halved. The servo is
-/// therefore slower than the specimen's own dynamics (so the punch settles instead of ringing at
+/// axial mode for a dense packing (`Z = 6`, `φ = 0.6`, `c = √(M/(φ ρ S))`) divided by 2π (the
+/// inverse of its angular frequency). The servo is
+/// therefore no faster than the specimen's own dynamics (so the punch settles instead of ringing at
 /// a hold) and the PI pair (`T_i = 2τ`, damping ratio ≈ 0.7) tracks ramps and creep without
 /// steady lag. Its state carries over from one phase to the next.
 /// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active.
@@ -120,7 +121,7 @@ impl PunchServo {
             inp.mean_radius,
         );
         let k = modulus * area / h;
-        let tau = 0.5 * Self::time_constant(inp, h);
+        let tau = Self::time_constant(inp, h) / std::f64::consts::TAU;
         let gain = 1.0 / (tau * k);
         let error = inp.contact_force - inp.pressure * area;
         let feed_forward = -inp.pressure_rate * area / k;

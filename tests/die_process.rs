@@ -56,6 +56,21 @@ fn punch_stress_matches_applied_pressure_at_hold_and_particles_stay_in_the_die()
         s.radial(),
         s.wall_traction
     );
+    // the punch settles at the hold instead of ringing: every hold sample after the first
+    // second stays within 0.5 % of the applied pressure
+    let hold_start = summary.phases[1].last.time;
+    for x in summary
+        .samples
+        .iter()
+        .filter(|x| x.phase == "compaction" && x.time > hold_start + 1.0)
+    {
+        assert!(
+            (x.punch_stress / 30e6 - 1.0).abs() < 0.005,
+            "t = {}: {}",
+            x.time,
+            x.punch_stress
+        );
+    }
     sim.step(StepMode::Evaluate);
     let walls = sim
         .app
@@ -117,11 +132,7 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
             w[1].relative_density
         );
     }
-    // the first tenth of the hold is the paper's "initial stage of sintering", where the
-    // densification rate changes fastest and the punch lags (see the issue note): from there on
-    // the punch stress must follow the applied pressure within 2 %
-    let t0 = hold[0].time;
-    for s in hold.iter().filter(|s| s.time >= t0 + 30.0) {
+    for s in &hold {
         assert!(
             (s.punch_stress / 30e6 - 1.0).abs() < 0.02,
             "punch stress {} at t = {}",
