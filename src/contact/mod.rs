@@ -14,6 +14,19 @@
 //! together (the paper's `v_rn` of eq. 8 with its sign reversed) and the normal force is
 //! positive when it pushes the spheres apart.
 
+//!
+//! Switching laws (the temperature crosses `sintering_onset`): every law reads the same
+//! [`ContactState`], so a contact keeps its history.
+//! * Compaction → sintering: the Kelvin–Voigt spring force `k_n (u − u_0)` becomes the Maxwell
+//!   spring's initial force (the dashpot's transient part is dropped) and the driving force
+//!   switches on: the total force changes by −F_sint, the physical onset of diffusion.
+//! * Sintering → compaction: the viscous overlap accumulated by the Maxwell element becomes the
+//!   rest overlap `u_0` of the Kelvin–Voigt spring, so the elastic force is continuous and the
+//!   sintered shape is kept; the driving force stops.
+//! * A neck that reached its equilibrium size is an elastic bond under either law.
+//! * A contact that forms at or above the onset starts as a neck of its current overlap (its
+//!   Maxwell spring starts at `k_n u`).
+
 pub mod kelvin_voigt;
 pub mod sintering;
 
