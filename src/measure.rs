@@ -44,6 +44,130 @@ pub struct Sample {
     pub wall_traction: f64,
     /// Largest overlap relative to the smaller radius.
     pub max_relative_overlap: f64,
+    /// Stress, density and coordination fields over layers and rings.
+    pub fields: Fields,
+}
+
+/// One cell of a stress field: a layer (slab along z) or a ring (equal-area annulus of the die).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FieldCell {
+    /// Volume-weighted stress of the particles whose centres lie in the cell (eq. 24 over the
+    /// cell): `(1/V_cell) Σ V_p σ_p`, Pa.
+    pub stress: Mat3,
+    /// Σ V_p / V_cell of those particles.
+    pub relative_density: f64,
+    /// Mean particle–particle contacts per particle in the cell.
+    pub coordination: f64,
+    /// Cell volume, m³.
+    pub volume: f64,
+}
+
+impl FieldCell {
+    /// Axial stress σ_zz, Pa.
+    pub fn axial(&self) -> f64 {
+        self.stress[(2, 2)]
+    }
+    /// In-plane mean stress (σ_xx + σ_yy)/2, Pa.
+    pub fn radial(&self) -> f64 {
+        0.5 * (self.stress[(0, 0)] + self.stress[(1, 1)])
+    }
+}
+
+/// The paper's "averaging over representative volume elements defined for any point": the
+/// specimen cut into `layers` slabs of equal height along z and (in a die) `rings` annuli of
+/// equal area. A particle belongs to the cell holding its centre; since the cells tile the
+/// specimen, `Σ V_cell σ_cell = V σ̄` (eq. 24) exactly.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Fields {
+    /// Layers from the bottom up.
+    pub layers: Vec<FieldCell>,
+    /// Rings from the axis out (die only).
+    pub rings: Vec<FieldCell>,
+}
+
+/// Geometry of the field cells.
+#[derive(Debug, Clone, Copy)]
+pub enum FieldGeometry {
+    /// A die of `radius` and height `height`.
+    Die { radius: f64, height: f64 },
+    /// A periodic box (layers only).
+    Box { size: Vec3 },
+    /// No fields.
+    None,
+}
+
+/// Average particle stresses, volumes and contact counts over layers and rings.
+pub fn fields(
+    geometry: FieldGeometry,
+    layers: usize,
+    rings: usize,
+    bodies: &SolverBodies,
+    res: &StressResult,
+) -> Fields {
+    let (height, z0, ring_radius, cross_section) = match geometry {
+        FieldGeometry::Die { radius, height } => (
+            height,
+            0.0,
+            Some(radius),
+            std::f64::consts::PI * radius * radius,
+        ),
+        FieldGeometry::Box { size } => (size.z, 0.0, None, size.x * size.y),
+        FieldGeometry::None => return Fields::default(),
+    };
+    let mut out = Fields {
+        layers: vec![
+            FieldCell {
+                volume: cross_section * height / layers as f64,
+                ..Default::default()
+            };
+            layers
+        ],
+        rings: match ring_radius {
+            Some(_) => vec![
+                FieldCell {
+                    volume: cross_section * height / rings as f64,
+                    ..Default::default()
+                };
+                rings
+            ],
+            None => Vec::new(),
+        },
+    };
+    let mut counts_l = vec![0usize; layers];
+    let mut counts_r = vec![0usize; out.rings.len()];
+    for (k, x) in bodies.x.iter().enumerate() {
+        let vp = sphere_volume(bodies.r[k]);
+        let z = match geometry {
+            FieldGeometry::Box { size } => (x.z - z0).rem_euclid(size.z),
+            _ => x.z - z0,
+        };
+        let l = ((z / height * layers as f64).floor().max(0.0) as usize).min(layers - 1);
+        let add = |cell: &mut FieldCell| {
+            cell.stress += res.particle[k] * vp;
+            cell.relative_density += vp;
+            cell.coordination += res.contact_count[k] as f64;
+        };
+        add(&mut out.layers[l]);
+        counts_l[l] += 1;
+        if let Some(radius) = ring_radius {
+            let rho2 = (x.x * x.x + x.y * x.y) / (radius * radius);
+            let j = ((rho2 * rings as f64).floor().max(0.0) as usize).min(rings - 1);
+            add(&mut out.rings[j]);
+            counts_r[j] += 1;
+        }
+    }
+    for (cells, counts) in [(&mut out.layers, &counts_l), (&mut out.rings, &counts_r)] {
+        for (c, &n) in cells.iter_mut().zip(counts) {
+            c.stress /= c.volume;
+            c.relative_density /= c.volume;
+            c.coordination = if n > 0 {
+                c.coordination / n as f64
+            } else {
+                0.0
+            };
+        }
+    }
+    out
 }
 
 impl Sample {
@@ -69,6 +193,8 @@ pub struct StressResult {
     pub elastic_energy: f64,
     /// Total normal force on the die wall, N.
     pub die_force: f64,
+    /// Particle–particle contacts of each particle.
+    pub contact_count: Vec<u32>,
 }
 
 /// Compute per-particle stresses (eq. 23) and both specimen sums (eq. 24, 25) from the pair
@@ -88,6 +214,7 @@ pub fn stresses<S: Space>(
 ) -> StressResult {
     let n = bodies.x.len();
     let mut particle = vec![Mat3::zeros(); n];
+    let mut contact_count = vec![0u32; n];
     let mut branch_sum = Mat3::zeros();
     let mut elastic = 0.0;
     for ((&(i, j), &f), st) in contacts
@@ -104,6 +231,8 @@ pub fn stresses<S: Space>(
             continue;
         }
         let nv = d / dist;
+        contact_count[i] += 1;
+        contact_count[j] += 1;
         let fi = -nv * f;
         let si = nv * (bodies.r[i] - 0.5 * u);
         let sj = -nv * (bodies.r[j] - 0.5 * u);
@@ -138,6 +267,7 @@ pub fn stresses<S: Space>(
         particle_sum,
         elastic_energy: elastic,
         die_force,
+        contact_count,
     }
 }
 

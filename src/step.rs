@@ -7,7 +7,9 @@ use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
 use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
 use crate::math::{Mat3, Vec3};
-use crate::measure::{Sample, kinetic_energy, principal, sphere_volume, stresses};
+use crate::measure::{
+    FieldGeometry, Sample, fields, kinetic_energy, principal, sphere_volume, stresses,
+};
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, VerletList};
 use crate::process::{Process, StepMode};
 use bevy_app::prelude::*;
@@ -374,6 +376,14 @@ fn measure(
         _ => (0.0, 0.0, 0.0),
     };
     let n = bodies.x.len().max(1) as f64;
+    let field_geometry = match &*walls {
+        Walls::Die(d) => FieldGeometry::Die {
+            radius: d.geometry.radius,
+            height: d.geometry.top,
+        },
+        Walls::Periodic(p) => FieldGeometry::Box { size: p.size },
+        Walls::Open => FieldGeometry::None,
+    };
     *sample = Sample {
         time: process.time,
         step: process.step,
@@ -395,6 +405,7 @@ fn measure(
             .pairs
             .max_relative_overlap
             .max(tally.walls.max_relative_overlap),
+        fields: fields(field_geometry, info.fields.0, info.fields.1, &bodies, &res),
     };
 }
 

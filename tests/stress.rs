@@ -160,3 +160,68 @@ fn periodic_contacts_across_the_box_faces_match_the_same_pair_inside() {
     );
     assert!((b.f[1] - b.f[3]).norm() <= 1e-9 * b.f[3].norm());
 }
+
+fn assert_fields_average_back(s: &Sample, volume: f64) {
+    for (name, cells) in [("layers", &s.fields.layers), ("rings", &s.fields.rings)] {
+        if cells.is_empty() {
+            continue;
+        }
+        let mut sum = sinterdem::math::Mat3::zeros();
+        let mut dens = 0.0;
+        let mut v = 0.0;
+        for c in cells.iter() {
+            sum += c.stress * c.volume;
+            dens += c.relative_density * c.volume;
+            v += c.volume;
+        }
+        assert!(
+            (v / volume - 1.0).abs() < 1e-12,
+            "{name}: cells cover {v} of {volume}"
+        );
+        assert!(
+            rel_diff(&(sum / v), &s.stress_by_particles) < 1e-12,
+            "{name}: stress"
+        );
+        assert!(
+            (dens / v / s.relative_density - 1.0).abs() < 1e-12,
+            "{name}: density"
+        );
+    }
+}
+
+#[test]
+fn layer_and_ring_fields_average_back_to_the_specimen_value() {
+    let loaded = sinterdem::config::load_pipeline(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron"),
+        &[
+            "phases.1.duration=5.0".to_string(),
+            "record.layers=5".into(),
+            "record.rings=3".into(),
+        ],
+    )
+    .unwrap();
+    let mut sim = Simulation::new(&loaded).unwrap();
+    let summary = sim.run(&mut [], &mut ()).unwrap();
+    let s = summary.samples.last().unwrap();
+    assert_eq!((s.fields.layers.len(), s.fields.rings.len()), (5, 3));
+    let volume = std::f64::consts::PI * 50e-6 * 50e-6 * s.height;
+    assert_fields_average_back(s, volume);
+    // under load every layer is in compression
+    let loaded_sample = summary
+        .samples
+        .iter()
+        .filter(|x| x.phase == "compaction")
+        .last()
+        .unwrap();
+    assert!(loaded_sample.fields.layers.iter().all(|c| c.axial() < 0.0));
+
+    let mut sim = dense_periodic(0.2, 3.0e-7);
+    sim.begin_phase(0);
+    for _ in 0..50 {
+        sim.step(StepMode::Advance);
+    }
+    let s = sample(&mut sim);
+    assert_eq!(s.fields.rings.len(), 0);
+    let side: f64 = 1.7572972244499024e-4;
+    assert_fields_average_back(&s, side.powi(3));
+}

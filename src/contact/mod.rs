@@ -1,6 +1,6 @@
 //! Contact laws: the normal force between two particles (and a particle and a wall).
 //!
-//! A contact law is one file implementing [`ContactLaw`] and one line in [`contact_laws!`]
+//! A contact law is one file implementing [`ContactLaw`] and one line in `contact_laws!`
 //! below, which registers it under the name pipelines use (`contact: "kelvin_voigt"`).
 //! The force loop is generic over the law, so there is no dynamic dispatch per contact.
 //!

@@ -42,18 +42,38 @@ pub const COLUMNS: &[&str] = &[
     "particle_stress_zz",
 ];
 
-/// Writes the CSV file.
+/// Writes the CSV file. The header is written with the first sample, since the field columns
+/// (`layer{k}_…` from the bottom, `ring{j}_…` from the axis, 0-based; each `_axial`, `_radial`,
+/// `_density`, `_coordination`) depend on the container and the `record` settings.
 pub struct CsvRecorder {
     out: BufWriter<File>,
+    header_written: bool,
 }
 
 impl CsvRecorder {
-    /// Create `path` and write the header.
+    /// Create `path`.
     pub fn create(path: &Path) -> io::Result<Self> {
-        let mut out = BufWriter::new(File::create(path)?);
-        writeln!(out, "{}", COLUMNS.join(","))?;
-        out.flush()?;
-        Ok(CsvRecorder { out })
+        let out = BufWriter::new(File::create(path)?);
+        Ok(CsvRecorder {
+            out,
+            header_written: false,
+        })
+    }
+
+    fn write_header(&mut self, sample: Option<&Sample>) -> io::Result<()> {
+        let mut cols: Vec<String> = COLUMNS.iter().map(|c| c.to_string()).collect();
+        if let Some(s) = sample {
+            for (kind, cells) in [("layer", &s.fields.layers), ("ring", &s.fields.rings)] {
+                for k in 0..cells.len() {
+                    for q in ["axial", "radial", "density", "coordination"] {
+                        cols.push(format!("{kind}{k}_{q}"));
+                    }
+                }
+            }
+        }
+        writeln!(self.out, "{}", cols.join(","))?;
+        self.header_written = true;
+        Ok(())
     }
 }
 
@@ -82,6 +102,12 @@ pub fn row(s: &Sample) -> String {
     for k in 0..3 {
         cells.push(s.stress_by_particles[(k, k)].to_string());
     }
+    for c in s.fields.layers.iter().chain(&s.fields.rings) {
+        cells.push(c.axial().to_string());
+        cells.push(c.radial().to_string());
+        cells.push(c.relative_density.to_string());
+        cells.push(c.coordination.to_string());
+    }
     cells.join(",")
 }
 
@@ -90,10 +116,16 @@ impl Recorder for CsvRecorder {
         Ok(())
     }
     fn process(&mut self, sample: &Sample) -> io::Result<()> {
+        if !self.header_written {
+            self.write_header(Some(sample))?;
+        }
         writeln!(self.out, "{}", row(sample))?;
         self.out.flush()
     }
     fn finish(&mut self) -> io::Result<()> {
+        if !self.header_written {
+            self.write_header(None)?;
+        }
         self.out.flush()
     }
 }
