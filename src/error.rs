@@ -62,6 +62,14 @@ pub enum Error {
     /// A failed run.
     #[error(transparent)]
     Run(#[from] RunError),
+    /// The run was stopped by a signal (SIGINT, SIGTERM); recordings are closed.
+    #[error("{message}")]
+    Interrupted {
+        /// The signal number.
+        signal: i32,
+        /// Where the run stopped.
+        message: String,
+    },
 }
 
 impl Error {
@@ -70,6 +78,7 @@ impl Error {
         match self {
             Error::Input(_) => 2,
             Error::Run(_) => 1,
+            Error::Interrupted { signal, .. } => 128 + signal,
         }
     }
 }

@@ -23,6 +23,7 @@ pub mod contact;
 pub mod container;
 pub mod error;
 pub mod forces;
+pub mod interrupt;
 pub mod math;
 pub mod measure;
 pub mod neighbour;

@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use sinterdem::config::{LoadedPipeline, default_pipeline, load_pipeline};
 use sinterdem::error::Error;
-use sinterdem::run::{RunOptions, check_report, run_pipeline, summary_table};
+use sinterdem::run::{RunOptions, check_report, run_pipeline_partial, summary_table};
 use sinterdem::sim::{PhaseSummary, Progress};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -113,20 +113,26 @@ fn main() -> ExitCode {
                 bar,
                 start: std::time::Instant::now(),
             };
-            let summary = run_pipeline(
+            let interrupt = sinterdem::interrupt::install().ok();
+            let (summary, error) = run_pipeline_partial(
                 &loaded,
                 &RunOptions {
                     out_dir: out.clone(),
                     quiet,
                 },
+                interrupt,
                 &mut progress,
             );
             if let Some(b) = &progress.bar {
                 b.finish_and_clear();
             }
-            let summary = summary?;
-            if !quiet {
+            if !quiet && !summary.phases.is_empty() {
                 print!("{}", summary_table(&summary.phases));
+            }
+            if let Some(e) = error {
+                return Err(e);
+            }
+            if !quiet {
                 println!("recordings in {}", out.display());
             }
             Ok(())

@@ -34,15 +34,43 @@ pub fn open_recorders(
         )
     })?;
     let mut out: Vec<Box<dyn Recorder>> = Vec::new();
-    for (asked, what) in [(p.record.rerun, "Rerun (.rrd)"), (p.record.mcap, "MCAP")] {
-        if asked {
-            eprintln!("note: the {what} recorder is not part of this build yet; writing CSV only");
+    let cannot = |path: &Path, e: std::io::Error| {
+        InputError::new(path, 0, 0, "--out", format!("cannot write: {e}"))
+    };
+    if p.record.mcap {
+        #[cfg(feature = "mcap")]
+        {
+            let path = out_dir.join(format!("{}.mcap", p.name));
+            let sink =
+                crate::record::mcap::McapSink::create(&path).map_err(|e| cannot(&path, e))?;
+            out.push(Box::new(sink));
         }
+        #[cfg(not(feature = "mcap"))]
+        eprintln!("note: this build has no MCAP recorder (feature `mcap`); skipping NAME.mcap");
+    }
+    if p.record.rerun {
+        #[cfg(feature = "rerun")]
+        {
+            let path = out_dir.join(format!("{}.rrd", p.name));
+            let reference = p
+                .phases
+                .iter()
+                .filter_map(|ph| ph.spec().and_then(|s| s.pressure))
+                .fold(p.initial_pressure, f64::max);
+            let die = match p.container {
+                crate::config::Container::Die { diameter } => Some(diameter / 2.0),
+                _ => None,
+            };
+            let sink = crate::record::rerun::RerunSink::create(&path, &p.name, reference, die)
+                .map_err(|e| cannot(&path, e))?;
+            out.push(Box::new(sink));
+        }
+        #[cfg(not(feature = "rerun"))]
+        eprintln!("note: this build has no Rerun recorder (feature `rerun`); skipping NAME.rrd");
     }
     if p.record.csv {
         let path = out_dir.join(format!("{}.csv", p.name));
-        let csv = CsvRecorder::create(&path)
-            .map_err(|e| InputError::new(&path, 0, 0, "--out", format!("cannot write: {e}")))?;
+        let csv = CsvRecorder::create(&path).map_err(|e| cannot(&path, e))?;
         out.push(Box::new(csv));
     }
     Ok(out)
@@ -54,9 +82,33 @@ pub fn run_pipeline(
     opts: &RunOptions,
     progress: &mut dyn Progress,
 ) -> Result<RunSummary, Error> {
-    let mut sim = Simulation::new(loaded)?;
-    let mut recorders = open_recorders(loaded, &opts.out_dir)?;
-    sim.run(&mut recorders, progress)
+    let (summary, error) = run_pipeline_partial(loaded, opts, None, progress);
+    match error {
+        None => Ok(summary),
+        Some(e) => Err(e),
+    }
+}
+
+/// Like [`run_pipeline`], but a failed or interrupted run still returns what it did.
+pub fn run_pipeline_partial(
+    loaded: &LoadedPipeline,
+    opts: &RunOptions,
+    interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
+    progress: &mut dyn Progress,
+) -> (RunSummary, Option<Error>) {
+    let mut sim = match Simulation::new(loaded) {
+        Ok(s) => s,
+        Err(e) => return (RunSummary::default(), Some(e)),
+    };
+    let mut recorders = match open_recorders(loaded, &opts.out_dir) {
+        Ok(r) => r,
+        Err(e) => return (RunSummary::default(), Some(e)),
+    };
+    sim.interrupt = interrupt;
+    match sim.run(&mut recorders, progress) {
+        Ok(s) => (s, None),
+        Err(e) => (sim.summary.clone(), Some(e)),
+    }
 }
 
 /// The per-phase summary table.

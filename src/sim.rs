@@ -87,6 +87,10 @@ impl Progress for () {}
 pub struct Simulation {
     /// The bevy app holding the world and the schedules.
     pub app: App,
+    /// Set to a signal number to stop the run at the next check (see [`crate::interrupt`]).
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
+    /// What the run has done so far (kept when it fails).
+    pub summary: RunSummary,
     /// The pipeline.
     pub pipeline: Pipeline,
     /// Resolved phase plans.
@@ -327,6 +331,8 @@ impl Simulation {
         app.cleanup();
         Ok(Simulation {
             app,
+            interrupt: None,
+            summary: RunSummary::default(),
             pipeline: p,
             plans,
             loaded: loaded.clone(),
@@ -427,6 +433,29 @@ impl Simulation {
         world.resource_mut::<Process>().mode = mode;
         world.run_schedule(PhysicsStep);
         world.resource_mut::<Process>().mode = StepMode::Advance;
+    }
+
+    /// Stop with [`Error::Interrupted`] if a signal arrived.
+    fn check_interrupt(&self) -> Result<(), Error> {
+        let Some(flag) = &self.interrupt else {
+            return Ok(());
+        };
+        let signal = flag.load(std::sync::atomic::Ordering::Relaxed);
+        if signal == 0 {
+            return Ok(());
+        }
+        let p = self.app.world().resource::<Process>();
+        let name = if signal == 15 { "SIGTERM" } else { "SIGINT" };
+        Err(Error::Interrupted {
+            signal: signal as i32,
+            message: format!(
+                "interrupted by {name} at step {}, process time {:.3} s, in phase {} ({}); recordings are closed and hold the run up to here",
+                p.step,
+                p.time,
+                p.phase.as_ref().map_or(0, |ph| ph.index + 1),
+                p.phase.as_ref().map_or("setup", |ph| ph.name),
+            ),
+        })
     }
 
     /// One advancing step, failing on a non-finite position.
@@ -530,7 +559,6 @@ impl Simulation {
     fn record(
         &mut self,
         recorders: &mut [Box<dyn Recorder>],
-        summary: &mut RunSummary,
         sample: Sample,
         particles: bool,
     ) -> Result<(), Error> {
@@ -561,7 +589,7 @@ impl Simulation {
                 r.particles(&snap).map_err(io)?;
             }
         }
-        summary.samples.push(sample);
+        self.summary.samples.push(sample);
         Ok(())
     }
 
@@ -570,7 +598,7 @@ impl Simulation {
         recorders: &mut [Box<dyn Recorder>],
         progress: &mut dyn Progress,
     ) -> Result<RunSummary, Error> {
-        let mut summary = RunSummary::default();
+        self.summary = RunSummary::default();
         let every = self.pipeline.record.every;
         let particles_every = self.pipeline.record.particles_every;
         let total_steps: u64 = self
@@ -615,7 +643,7 @@ impl Simulation {
                             }
                         }
                         last_recorded_step = sample.step;
-                        self.record(recorders, &mut summary, sample, particles)?;
+                        self.record(recorders, sample, particles)?;
                         while next_record <= time + 0.5 * plan.dt {
                             next_record += every;
                         }
@@ -623,6 +651,7 @@ impl Simulation {
                     self.advance_checked()?;
                     steps_done += 1;
                     if s % 256 == 0 {
+                        self.check_interrupt()?;
                         progress.update(
                             plan.name,
                             self.app.world().resource::<Process>().time,
@@ -644,7 +673,7 @@ impl Simulation {
                         next_particles += particles_every;
                     }
                 }
-                self.record(recorders, &mut summary, sample.clone(), particles)?;
+                self.record(recorders, sample.clone(), particles)?;
                 while next_record <= time + 0.5 * plan.dt {
                     next_record += every;
                 }
@@ -688,14 +717,14 @@ impl Simulation {
                 warnings,
             };
             progress.phase_done(&ps);
-            summary.phases.push(ps);
+            self.summary.phases.push(ps);
         }
         let world = self.app.world_mut();
         world
             .resource_mut::<NextState<ProcessPhase>>()
             .set(ProcessPhase::Finished);
         world.run_schedule(StateTransition);
-        Ok(summary)
+        Ok(self.summary.clone())
     }
 
     /// Period of the specimen's lowest axial mode (die), s; 0 elsewhere.
@@ -732,6 +761,7 @@ impl Simulation {
         for s in 0..plan.steps {
             self.advance_checked()?;
             if s % 200 == 199 {
+                self.check_interrupt()?;
                 let world = self.app.world();
                 let fill = world.resource::<FillingState>();
                 let process = world.resource::<Process>();

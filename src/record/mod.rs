@@ -4,6 +4,10 @@
 //! lives here; the Rerun and MCAP recorders are plugins under `plugins/`.
 
 pub mod csv;
+#[cfg(feature = "mcap")]
+pub mod mcap;
+#[cfg(feature = "rerun")]
+pub mod rerun;
 
 use crate::math::Vec3;
 use crate::measure::Sample;

@@ -1,0 +1,90 @@
+//! `NAME.mcap` through the MCAP recorder plugin (`plugins/sinterdem-mcap`).
+
+use super::{ParticleSnapshot, Recorder};
+use crate::math::row_major;
+use crate::measure::{FieldCell, Sample};
+use sinterdem_mcap::McapRecorder;
+use sinterdem_mcap::serde_json::{Value, json};
+use std::io;
+use std::path::Path;
+
+/// Writes `/process`, `/phase` and `/particles` to an MCAP file.
+pub struct McapSink {
+    inner: Option<McapRecorder>,
+}
+
+fn io_err(e: sinterdem_mcap::McapError) -> io::Error {
+    io::Error::other(e.to_string())
+}
+
+impl McapSink {
+    /// Create `path`.
+    pub fn create(path: &Path) -> io::Result<Self> {
+        Ok(McapSink {
+            inner: Some(McapRecorder::create(path).map_err(io_err)?),
+        })
+    }
+
+    fn rec(&mut self) -> io::Result<&mut McapRecorder> {
+        self.inner
+            .as_mut()
+            .ok_or_else(|| io::Error::other("the MCAP recording is closed"))
+    }
+}
+
+fn cells(c: &[FieldCell]) -> Value {
+    Value::Array(
+        c.iter()
+            .map(|c| {
+                json!({"axial": c.axial(), "radial": c.radial(), "relative_density": c.relative_density,
+                       "coordination": c.coordination, "stress": row_major(&c.stress)})
+            })
+            .collect(),
+    )
+}
+
+/// The `/process` message of a sample (SPEC §4).
+pub fn process_json(s: &Sample) -> Value {
+    json!({
+        "time": s.time,
+        "step": s.step,
+        "phase": s.phase,
+        "temperature": s.temperature,
+        "pressure": s.pressure,
+        "punch_stress": s.punch_stress,
+        "height": s.height,
+        "relative_density": s.relative_density,
+        "stress": row_major(&s.stress),
+        "principal_stress": s.principal_stress,
+        "coordination": s.coordination,
+        "contacts": s.contacts,
+        "kinetic_energy": s.kinetic_energy,
+        "stress_axial": s.axial(),
+        "stress_radial": s.radial(),
+        "wall_traction": s.wall_traction,
+        "elastic_energy": s.elastic_energy,
+        "fields": {"layers": cells(&s.fields.layers), "rings": cells(&s.fields.rings)},
+    })
+}
+
+impl Recorder for McapSink {
+    fn phase_started(&mut self, name: &str, time: f64, step: u64) -> io::Result<()> {
+        self.rec()?.phase(name, time, step).map_err(io_err)
+    }
+    fn process(&mut self, sample: &Sample) -> io::Result<()> {
+        let v = process_json(sample);
+        self.rec()?.process(sample.time, &v).map_err(io_err)
+    }
+    fn particles(&mut self, snap: &ParticleSnapshot) -> io::Result<()> {
+        let pos: Vec<[f64; 3]> = snap.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
+        self.rec()?
+            .particles(snap.time, &pos, snap.radii, snap.mean_stress)
+            .map_err(io_err)
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        match self.inner.take() {
+            Some(mut r) => r.finish().map_err(io_err),
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,101 @@
+//! `NAME.rrd` through the Rerun recorder plugin (`plugins/sinterdem-rerun`).
+
+use super::{ParticleSnapshot, Recorder};
+use crate::math::row_major;
+use crate::measure::Sample;
+use sinterdem_rerun::RerunRecorder;
+use std::io;
+use std::path::Path;
+
+/// Logs the process series, the stress tensor, phases and particle snapshots to Rerun.
+pub struct RerunSink {
+    inner: Option<RerunRecorder>,
+    die_logged: bool,
+}
+
+fn io_err(e: sinterdem_rerun::Error) -> io::Error {
+    io::Error::other(e.to_string())
+}
+
+impl RerunSink {
+    /// Create `path`; `reference_stress` (Pa) scales the particle colours.
+    pub fn create(
+        path: &Path,
+        name: &str,
+        reference_stress: f64,
+        die_radius: Option<f64>,
+    ) -> io::Result<Self> {
+        let rec = RerunRecorder::create(
+            path,
+            &format!("sinterdem/{name}"),
+            reference_stress,
+            die_radius,
+        )
+        .map_err(io_err)?;
+        Ok(RerunSink {
+            inner: Some(rec),
+            die_logged: false,
+        })
+    }
+
+    fn rec(&self) -> io::Result<&RerunRecorder> {
+        self.inner
+            .as_ref()
+            .ok_or_else(|| io::Error::other("the Rerun recording is closed"))
+    }
+}
+
+impl Recorder for RerunSink {
+    fn phase_started(&mut self, name: &str, time: f64, step: u64) -> io::Result<()> {
+        let r = self.rec()?;
+        r.set_time(step, time);
+        r.phase(&format!("{name} starts at {time:.1} s (step {step})"))
+            .map_err(io_err)
+    }
+
+    fn process(&mut self, s: &Sample) -> io::Result<()> {
+        if !self.die_logged && s.height > 0.0 {
+            self.rec()?.die(s.height).map_err(io_err)?;
+            self.die_logged = true;
+        }
+        let r = self.rec()?;
+        r.set_time(s.step, s.time);
+        let series = [
+            ("process/temperature", s.temperature),
+            ("process/pressure", s.pressure),
+            ("process/punch_stress", s.punch_stress),
+            ("process/height", s.height),
+            ("process/relative_density", s.relative_density),
+            ("process/coordination", s.coordination),
+            ("process/kinetic_energy", s.kinetic_energy),
+            ("stress/axial", s.axial()),
+            ("stress/radial", s.radial()),
+            ("stress/principal/1", s.principal_stress[0]),
+            ("stress/principal/2", s.principal_stress[1]),
+            ("stress/principal/3", s.principal_stress[2]),
+        ];
+        for (path, v) in series {
+            r.scalar(path, v).map_err(io_err)?;
+        }
+        r.tensor(row_major(&s.stress)).map_err(io_err)?;
+        if s.height > 0.0 {
+            r.punch(s.height).map_err(io_err)?;
+        }
+        Ok(())
+    }
+
+    fn particles(&mut self, snap: &ParticleSnapshot) -> io::Result<()> {
+        let r = self.rec()?;
+        r.set_time(snap.step, snap.time);
+        let pos: Vec<[f64; 3]> = snap.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
+        r.particles(&pos, snap.radii, snap.mean_stress)
+            .map_err(io_err)
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        match self.inner.take() {
+            Some(r) => r.flush().map_err(io_err),
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,146 @@
+//! Tests on recorded outputs, the user's own workflow: run a short pipeline, read the MCAP back
+//! with the mcap crate and check the physics; compare the `/process` series with the golden
+//! file `tests/golden/small_die_process.csv` (regenerate with `SINTERDEM_BLESS=1`).
+#![cfg(feature = "mcap")]
+
+use sinterdem::config::load_pipeline;
+use sinterdem::run::{RunOptions, run_pipeline};
+use std::path::{Path, PathBuf};
+
+fn run_small_die(tag: &str) -> PathBuf {
+    let out = std::env::temp_dir().join(format!("sinterdem-rec-{}-{tag}", std::process::id()));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
+    let loaded = load_pipeline(
+        &path,
+        &["record.mcap=true".into(), "record.rerun=false".into()],
+    )
+    .unwrap();
+    run_pipeline(
+        &loaded,
+        &RunOptions {
+            out_dir: out.clone(),
+            quiet: true,
+        },
+        &mut (),
+    )
+    .unwrap();
+    out
+}
+
+fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), m.data.to_vec())
+        })
+        .collect()
+}
+
+#[test]
+fn mcap_recording_holds_phases_in_order_and_the_physics_of_the_run() {
+    let out = run_small_die("physics");
+    let msgs = messages(&out.join("small_die.mcap"));
+    let json = |d: &[u8]| serde_json::from_slice::<serde_json::Value>(d).unwrap();
+    let phases: Vec<String> = msgs
+        .iter()
+        .filter(|m| m.0 == "/phase")
+        .map(|m| json(&m.1)["name"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(phases, ["filling", "compaction", "compaction", "unloading"]);
+    let process: Vec<serde_json::Value> = msgs
+        .iter()
+        .filter(|m| m.0 == "/process")
+        .map(|m| json(&m.1))
+        .collect();
+    let loading: Vec<&serde_json::Value> = process
+        .iter()
+        .filter(|p| p["phase"] == "compaction" && p["time"].as_f64().unwrap() <= 20.0 + 1e-9)
+        .collect();
+    let first = loading.first().unwrap()["relative_density"]
+        .as_f64()
+        .unwrap();
+    let last = loading.last().unwrap()["relative_density"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        last > first + 0.005,
+        "density should rise under load: {first} → {last}"
+    );
+    let hold_end = process
+        .iter()
+        .filter(|p| p["phase"] == "compaction")
+        .last()
+        .unwrap();
+    let stress_zz = hold_end["stress"][8].as_f64().unwrap();
+    assert!(
+        (-stress_zz / 30e6 - 1.0).abs() < 0.01,
+        "σ_zz {stress_zz} at the hold"
+    );
+    let p = hold_end["principal_stress"].as_array().unwrap();
+    assert!(p[0].as_f64() <= p[1].as_f64() && p[1].as_f64() <= p[2].as_f64());
+    // particles: a point cloud with one point per particle
+    let cloud = msgs.iter().find(|m| m.0 == "/particles").unwrap();
+    // CDR: encapsulation (4), stamp (8), frame_id "specimen" (4 + 9, padded to 4), height (4)
+    let width = u32::from_le_bytes(cloud.1[32..36].try_into().unwrap());
+    assert_eq!(width, 300);
+    // the CSV and the MCAP hold the same samples
+    let csv = std::fs::read_to_string(out.join("small_die.csv")).unwrap();
+    assert_eq!(csv.lines().count() - 1, process.len());
+}
+
+#[test]
+fn process_series_matches_the_golden_recording() {
+    let out = run_small_die("golden");
+    let csv = std::fs::read_to_string(out.join("small_die.csv")).unwrap();
+    let golden_path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/small_die_process.csv");
+    let columns = [
+        "time",
+        "step",
+        "relative_density",
+        "punch_stress",
+        "height",
+        "stress_zz",
+        "stress_radial",
+        "coordination",
+    ];
+    let select = |text: &str| -> Vec<Vec<String>> {
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let idx: Vec<usize> = columns
+            .iter()
+            .map(|c| header.iter().position(|h| h == c).unwrap())
+            .collect();
+        lines
+            .map(|l| {
+                let cells: Vec<&str> = l.split(',').collect();
+                idx.iter().map(|&i| cells[i].to_string()).collect()
+            })
+            .collect()
+    };
+    let rows = select(&csv);
+    if std::env::var_os("SINTERDEM_BLESS").is_some() {
+        let mut text = columns.join(",") + "\n";
+        for r in &rows {
+            text += &(r.join(",") + "\n");
+        }
+        std::fs::write(&golden_path, text).unwrap();
+    }
+    let golden = select(
+        &std::fs::read_to_string(&golden_path).expect("golden file (SINTERDEM_BLESS=1 writes it)"),
+    );
+    assert_eq!(rows.len(), golden.len(), "number of samples");
+    for (k, (a, b)) in rows.iter().zip(&golden).enumerate() {
+        for (c, (x, y)) in a.iter().zip(b).enumerate() {
+            let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
+            let scale = y.abs().max(if columns[c] == "height" { 1e-6 } else { 1.0 });
+            assert!(
+                (x - y).abs() <= 1e-6 * scale,
+                "row {k}, {}: {x} vs golden {y}",
+                columns[c]
+            );
+        }
+    }
+}
