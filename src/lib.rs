@@ -23,6 +23,8 @@ pub mod contact;
 pub mod container;
 pub mod error;
 pub mod forces;
+#[cfg(feature = "mcap")]
+pub mod inspect;
 pub mod interrupt;
 pub mod math;
 pub mod measure;

@@ -37,6 +37,12 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Summarise a recording: phases, samples, final density, stresses.
+    #[cfg(feature = "mcap")]
+    Inspect {
+        /// The `.mcap` recording.
+        recording: PathBuf,
+    },
     /// Validate a pipeline and print the resolved run.
     Check {
         /// Pipeline file (RON).
@@ -135,6 +141,11 @@ fn main() -> ExitCode {
             if !quiet {
                 println!("recordings in {}", out.display());
             }
+            Ok(())
+        })(),
+        #[cfg(feature = "mcap")]
+        Command::Inspect { recording } => (|| {
+            print!("{}", sinterdem::inspect::inspect(&recording)?);
             Ok(())
         })(),
         Command::Check { file, set } => (|| {
