@@ -317,6 +317,9 @@ pub struct Record {
     /// Write `NAME.csv`. Default true.
     #[serde(default = "default_true")]
     pub csv: bool,
+    /// Write PNG and SVG plots at the end of the run. Default true.
+    #[serde(default = "default_true")]
+    pub plots: bool,
     /// Number of layers along the die axis for the stress fields. Default 8.
     #[serde(default = "default_layers")]
     pub layers: usize,
@@ -349,6 +352,7 @@ impl Default for Record {
             rerun: false,
             mcap: false,
             csv: true,
+            plots: true,
             layers: default_layers(),
             rings: default_rings(),
         }
@@ -572,6 +576,19 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                 ));
             }
             validate_radius(radius, &err)?;
+            if let Some(available) = crate::powder::available_memory() {
+                let need = *count as f64 * crate::powder::BYTES_PER_PARTICLE;
+                if need > available as f64 {
+                    return Err(err(
+                        "powder.count",
+                        format!(
+                            "{count} particles need about {:.1} GiB, more than the {:.1} GiB this machine has available",
+                            need / 1073741824.0,
+                            available as f64 / 1073741824.0
+                        ),
+                    ));
+                }
+            }
         }
         Powder::File(_) | Powder::Particles(_) => {}
     }

@@ -17,6 +17,7 @@
 //!
 //! Contact laws live in [`contact`], one file each, registered by name.
 
+pub mod bench;
 pub mod components;
 pub mod config;
 pub mod contact;
@@ -30,9 +31,12 @@ pub mod math;
 pub mod measure;
 pub mod neighbour;
 pub mod phases;
+#[cfg(feature = "plots")]
+pub mod plots;
 pub mod powder;
 pub mod process;
 pub mod record;
+pub mod report;
 pub mod ron_edit;
 pub mod run;
 pub mod sim;

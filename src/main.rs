@@ -43,6 +43,23 @@ enum Command {
         /// The `.mcap` recording.
         recording: PathBuf,
     },
+    /// Time the kernel (ns per particle-step), or run variants and compare run time with error.
+    Bench {
+        /// Pipeline file (RON; no FILE: the embedded NiAl pipeline).
+        file: Option<PathBuf>,
+        /// PATH=V1,V2,…: run one variant per value and compare each with the most accurate.
+        #[arg(long)]
+        vary: Option<String>,
+        /// Timed steps of the kernel benchmark (default: the first phase's steps).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Override a field: PATH=VALUE.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// Output directory for the CSV and the plot of a `--vary` run.
+        #[arg(long, default_value = "recordings")]
+        out: PathBuf,
+    },
     /// Validate a pipeline and print the resolved run.
     Check {
         /// Pipeline file (RON).
@@ -146,6 +163,60 @@ fn main() -> ExitCode {
         #[cfg(feature = "mcap")]
         Command::Inspect { recording } => (|| {
             print!("{}", sinterdem::inspect::inspect(&recording)?);
+            Ok(())
+        })(),
+        Command::Bench {
+            file,
+            vary,
+            steps,
+            set,
+            out,
+        } => (|| {
+            let loaded = load(&file, &set)?;
+            match vary {
+                None => {
+                    let sim = sinterdem::Simulation::new(&loaded)?;
+                    let steps = steps.unwrap_or(sim.plans[0].steps.saturating_sub(100).max(1));
+                    drop(sim);
+                    let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
+                    println!(
+                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step (single thread), {} contacts",
+                        loaded.pipeline.name,
+                        t.particles,
+                        t.steps,
+                        t.seconds,
+                        t.ns_per_particle_step,
+                        t.contacts
+                    );
+                }
+                Some(v) => {
+                    let (path, values) = v.split_once('=').ok_or_else(|| {
+                        sinterdem::InputError::new(
+                            &loaded.path,
+                            0,
+                            0,
+                            "--vary",
+                            "expected PATH=V1,V2,…".into(),
+                        )
+                    })?;
+                    let values: Vec<String> = values
+                        .split(',')
+                        .map(|s| s.trim().to_string())
+                        .filter(|s| !s.is_empty())
+                        .collect();
+                    let results =
+                        sinterdem::bench::vary(&loaded, path, &values, &mut |m| eprintln!("{m}"))?;
+                    print!("{}", sinterdem::bench::table(path, &results));
+                    let files =
+                        sinterdem::bench::write(&out, &loaded.pipeline.name, path, &results)
+                            .map_err(|e| sinterdem::RunError {
+                                message: format!("cannot write the bench results: {e}"),
+                            })?;
+                    for f in files {
+                        println!("wrote {}", f.display());
+                    }
+                }
+            }
             Ok(())
         })(),
         Command::Check { file, set } => (|| {

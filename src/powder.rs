@@ -10,6 +10,19 @@ use std::path::Path;
 /// Largest particle count a pipeline may ask for (memory is estimated before allocation).
 pub const MAX_PARTICLES: usize = 20_000_000;
 
+/// Memory a particle needs, bytes, all included (components, solver view, Verlet list with
+/// about 7 candidate pairs and their history, measurement buffers): an upper estimate used to
+/// refuse a run before allocating it.
+pub const BYTES_PER_PARTICLE: f64 = 2048.0;
+
+/// Memory available to this process, bytes (Linux `MemAvailable`), if known.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 /// One particle before it enters the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParticleInit {

@@ -105,10 +105,35 @@ pub fn run_pipeline_partial(
         Err(e) => return (RunSummary::default(), Some(e)),
     };
     sim.interrupt = interrupt;
-    match sim.run(&mut recorders, progress) {
+    let (summary, error) = match sim.run(&mut recorders, progress) {
         Ok(s) => (s, None),
         Err(e) => (sim.summary.clone(), Some(e)),
+    };
+    drop(recorders);
+    // plots and report: a problem here is a warning, never a failed run
+    let mut plots = Vec::new();
+    #[cfg(feature = "plots")]
+    if loaded.pipeline.record.plots && !summary.samples.is_empty() {
+        match crate::plots::write_run_plots(&opts.out_dir, &loaded.pipeline.name, &summary.samples)
+        {
+            Ok(files) => plots = files,
+            Err(e) => eprintln!("warning: the plots were not written: {e}"),
+        }
     }
+    let n = sim.particle_count();
+    let msg = error.as_ref().map(|e| e.to_string());
+    if let Err(e) = crate::report::write_report(
+        &opts.out_dir,
+        loaded,
+        n,
+        &sim.plans,
+        &summary,
+        msg.as_deref(),
+        &plots,
+    ) {
+        eprintln!("warning: the report was not written: {e}");
+    }
+    (summary, error)
 }
 
 /// The per-phase summary table.

@@ -170,6 +170,16 @@ impl Simulation {
                 } else {
                     file.clone()
                 };
+                if !path.is_file() {
+                    return Err(field_err(
+                        "powder",
+                        format!(
+                            "cannot read the packing file {}: no such file",
+                            path.display()
+                        ),
+                    )
+                    .into());
+                }
                 crate::powder::read_packing_csv(&path)?
             }
             Powder::Particles(rows) => {

@@ -70,7 +70,7 @@ fn both_averages_agree_to_round_off_in_a_die() {
 fn dense_periodic(zeta: f64, duration: f64) -> Simulation {
     let first = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/dense_1751.csv"
+        "/bench/data/dense_1751.csv"
     ))
     .unwrap();
     let side: f64 = first
@@ -85,7 +85,7 @@ fn dense_periodic(zeta: f64, duration: f64) -> Simulation {
     let text = format!(
         "Pipeline(name: \"dense\", material: Material(name: \"bench\", density: 5910.0, contact_stiffness: 1.0e4, \
            damping_ratio: {zeta}), \
-         powder: File(\"{}/tests/data/dense_1751.csv\"), container: PeriodicBox(size: ({side:e}, {side:e}, {side:e})), \
+         powder: File(\"{}/bench/data/dense_1751.csv\"), container: PeriodicBox(size: ({side:e}, {side:e}, {side:e})), \
          integrator: Integrator(time_step: Fixed(3.0e-9), mass_scaling: 1.0), \
          phases: [Compaction(duration: {duration:e})])",
         env!("CARGO_MANIFEST_DIR")

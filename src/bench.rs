@@ -1,0 +1,264 @@
+//! `sinterdem bench`: the kernel's cost per particle-step, and run time against error.
+//!
+//! * `sinterdem bench FILE.ron [--steps M]` times M steps of the first phase after 100 untimed
+//!   ones and prints nanoseconds per particle-step (single thread).
+//! * `sinterdem bench FILE.ron --vary PATH=V1,V2,…` runs every variant, measures its wall time
+//!   and its error against the most accurate variant (the one with the most particle-steps):
+//!   the largest absolute difference of the relative-density curve, and the root-mean-square
+//!   difference of the axial and radial stress curves over the largest applied pressure, at the
+//!   process times both record. It prints a table and writes `NAME_bench.csv` and, with the
+//!   `plots` feature, `NAME_bench.{png,svg}` (error against wall time).
+
+use crate::config::{LoadedPipeline, parse_pipeline};
+use crate::error::Error;
+use crate::measure::Sample;
+use crate::process::StepMode;
+use crate::sim::Simulation;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+/// Result of a kernel timing.
+#[derive(Debug, Clone)]
+pub struct KernelTiming {
+    /// Particles.
+    pub particles: usize,
+    /// Timed steps.
+    pub steps: u64,
+    /// Wall seconds of the timed steps.
+    pub seconds: f64,
+    /// Nanoseconds per particle-step.
+    pub ns_per_particle_step: f64,
+    /// Particle–particle contacts at the end.
+    pub contacts: usize,
+}
+
+/// Time `steps` steps of the first phase after `warm` untimed ones.
+pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTiming, Error> {
+    let mut sim = Simulation::new(loaded)?;
+    let n = sim.particle_count();
+    sim.begin_phase(0);
+    for _ in 0..warm {
+        sim.step(StepMode::Advance);
+    }
+    let t = Instant::now();
+    for _ in 0..steps {
+        sim.step(StepMode::Advance);
+    }
+    let seconds = t.elapsed().as_secs_f64();
+    let contacts = sim
+        .app
+        .world()
+        .resource::<crate::step::StepTally>()
+        .pairs
+        .contacts;
+    Ok(KernelTiming {
+        particles: n,
+        steps,
+        seconds,
+        ns_per_particle_step: seconds * 1e9 / (n as f64 * steps as f64),
+        contacts,
+    })
+}
+
+/// One variant of a `--vary` run.
+#[derive(Debug, Clone)]
+pub struct VariantResult {
+    /// The value given to the varied path.
+    pub value: String,
+    /// Wall seconds.
+    pub seconds: f64,
+    /// Σ steps × particles.
+    pub particle_steps: f64,
+    /// Max |ρ − ρ_ref|.
+    pub density_error: f64,
+    /// RMS(σ_zz − σ_zz,ref) / p_max.
+    pub axial_error: f64,
+    /// RMS(σ_rr − σ_rr,ref) / p_max.
+    pub radial_error: f64,
+    /// The samples.
+    pub samples: Vec<Sample>,
+}
+
+fn key(s: &Sample) -> (&'static str, i64) {
+    (s.phase, (s.time * 1e6).round() as i64)
+}
+
+/// Errors of `samples` against `reference` at the process times both record.
+pub fn errors(samples: &[Sample], reference: &[Sample]) -> (f64, f64, f64) {
+    let p_max = reference
+        .iter()
+        .map(|s| s.pressure.abs())
+        .fold(0.0, f64::max)
+        .max(1.0);
+    let mut k = 0;
+    let (mut dens, mut ax, mut rad, mut n) = (0.0f64, 0.0, 0.0, 0usize);
+    for s in samples.iter().filter(|s| s.phase != "filling") {
+        while k < reference.len() && key(&reference[k]) != key(s) && reference[k].time <= s.time {
+            k += 1;
+        }
+        let Some(r) = reference.get(k) else { break };
+        if key(r) != key(s) {
+            continue;
+        }
+        dens = dens.max((s.relative_density - r.relative_density).abs());
+        ax += (s.axial() - r.axial()).powi(2);
+        rad += (s.radial() - r.radial()).powi(2);
+        n += 1;
+    }
+    if n == 0 {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    (
+        dens,
+        (ax / n as f64).sqrt() / p_max,
+        (rad / n as f64).sqrt() / p_max,
+    )
+}
+
+/// Run every variant of `path` = each of `values` and compare them.
+pub fn vary(
+    loaded: &LoadedPipeline,
+    path: &str,
+    values: &[String],
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<VariantResult>, Error> {
+    let mut out = Vec::new();
+    for v in values {
+        progress(&format!("running {path}={v}"));
+        let overrides = vec![
+            format!("{path}={v}"),
+            "record.csv=false".to_string(),
+            "record.mcap=false".to_string(),
+            "record.rerun=false".to_string(),
+        ];
+        let variant = parse_pipeline(&loaded.source, &loaded.path, &overrides)?;
+        let t = Instant::now();
+        let mut sim = Simulation::new(&variant)?;
+        let n = sim.particle_count() as f64;
+        let summary = sim.run(&mut [], &mut ())?;
+        let seconds = t.elapsed().as_secs_f64();
+        let steps: u64 = summary.phases.iter().map(|p| p.steps).sum();
+        out.push(VariantResult {
+            value: v.clone(),
+            seconds,
+            particle_steps: steps as f64 * n,
+            density_error: 0.0,
+            axial_error: 0.0,
+            radial_error: 0.0,
+            samples: summary.samples,
+        });
+    }
+    let reference = out
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.particle_steps.total_cmp(&b.1.particle_steps))
+        .map(|(k, _)| k)
+        .unwrap_or(0);
+    let ref_samples = out[reference].samples.clone();
+    for r in out.iter_mut() {
+        let (d, a, rr) = errors(&r.samples, &ref_samples);
+        r.density_error = d;
+        r.axial_error = a;
+        r.radial_error = rr;
+    }
+    Ok(out)
+}
+
+/// The table `sinterdem bench --vary` prints.
+pub fn table(path: &str, results: &[VariantResult]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<16} {:>10} {:>14} {:>14} {:>14} {:>14}",
+        path.rsplit('.').next().unwrap_or(path),
+        "wall [s]",
+        "particle-steps",
+        "density err",
+        "axial err",
+        "radial err"
+    );
+    for r in results {
+        let _ = writeln!(
+            s,
+            "{:<16} {:>10.2} {:>14.3e} {:>14.2e} {:>13.3}% {:>13.3}%",
+            r.value,
+            r.seconds,
+            r.particle_steps,
+            r.density_error,
+            100.0 * r.axial_error,
+            100.0 * r.radial_error
+        );
+    }
+    s
+}
+
+/// Write `results` as CSV (and a plot with the `plots` feature) into `dir`.
+pub fn write(
+    dir: &Path,
+    name: &str,
+    path: &str,
+    results: &[VariantResult],
+) -> std::io::Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    let mut text = String::from(
+        "variant,value,wall_seconds,particle_steps,density_error,axial_error,radial_error\n",
+    );
+    for r in results {
+        let _ = writeln!(
+            text,
+            "{path},{},{},{},{},{},{}",
+            r.value, r.seconds, r.particle_steps, r.density_error, r.axial_error, r.radial_error
+        );
+    }
+    let csv = dir.join(format!("{name}_bench.csv"));
+    std::fs::write(&csv, text)?;
+    #[allow(unused_mut)]
+    let mut files = vec![csv];
+    #[cfg(feature = "plots")]
+    {
+        use crate::plots::{Chart, Series, write_figure};
+        let pts = |f: &dyn Fn(&VariantResult) -> f64| -> Vec<(f64, f64)> {
+            let mut v: Vec<(f64, f64)> = results
+                .iter()
+                .filter(|r| f(r) > 0.0 && f(r).is_finite())
+                .map(|r| (r.seconds.log10(), f(r).log10()))
+                .collect();
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            v
+        };
+        let chart = Chart {
+            title: format!("Error against run time, varying {path}"),
+            x_label: "log10 wall time [s]".into(),
+            y_label: "log10 error".into(),
+            series: vec![
+                Series {
+                    label: "density (max abs)".into(),
+                    points: pts(&|r| r.density_error),
+                    colour: plotters::style::RGBColor(44, 160, 44),
+                },
+                Series {
+                    label: "axial stress (rms / p)".into(),
+                    points: pts(&|r| r.axial_error),
+                    colour: plotters::style::RGBColor(214, 39, 40),
+                },
+                Series {
+                    label: "radial stress (rms / p)".into(),
+                    points: pts(&|r| r.radial_error),
+                    colour: plotters::style::RGBColor(31, 119, 180),
+                },
+            ],
+            bands: vec![],
+        };
+        match write_figure(
+            &dir.join(format!("{name}_bench")),
+            &[chart],
+            (1, 1),
+            (1000, 600),
+        ) {
+            Ok(f) => files.extend(f),
+            Err(e) => eprintln!("warning: the bench plot was not written: {e}"),
+        }
+    }
+    Ok(files)
+}

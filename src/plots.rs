@@ -1,0 +1,389 @@
+//! Plots of a run, PNG and SVG, drawn with plotters and the DejaVu Sans font shipped in
+//! `assets/fonts` (no system font needed): the paper's figures 7 (temperature and pressure),
+//! 10 (relative density), 11 (axial stress against the applied pressure) and 12 (principal
+//! stresses) for every run, and the stress and density fields of the last sample. Phases are
+//! shaded and labelled; axes are in minutes, °C, MPa and µm.
+
+use crate::measure::Sample;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
+
+fn register_font() -> Result<(), String> {
+    static ONCE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    ONCE.get_or_init(|| {
+        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT)
+            .map_err(|_| "the shipped font cannot be read".to_string())
+    })
+    .clone()
+}
+
+/// One curve.
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// Colour.
+    pub colour: RGBColor,
+}
+
+/// One chart.
+pub struct Chart {
+    /// Title.
+    pub title: String,
+    /// x-axis label with unit.
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// The curves.
+    pub series: Vec<Series>,
+    /// Shaded x intervals with labels (phases).
+    pub bands: Vec<(String, f64, f64)>,
+}
+
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+const BAND_COLOURS: [RGBColor; 2] = [RGBColor(230, 230, 240), RGBColor(245, 245, 250)];
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.05 * hi.abs().max(1.0)
+    };
+    (lo - pad, hi + pad)
+}
+
+/// Draw `chart` into `area`.
+pub fn draw<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let (x0, x1) = range(
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0)),
+    );
+    let (y0, y1) = range(
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1)),
+    );
+    let mut c = ChartBuilder::on(area)
+        .caption(&chart.title, (FAMILY, 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    for (k, (name, a, b)) in chart.bands.iter().enumerate() {
+        let (a, b) = (a.max(x0), b.min(x1));
+        if b <= a {
+            continue;
+        }
+        c.draw_series(std::iter::once(Rectangle::new(
+            [(a, y0), (b, y1)],
+            BAND_COLOURS[k % 2].filled(),
+        )))
+        .map_err(err)?;
+        let y_text = y1 - 0.04 * (y1 - y0) - if k % 2 == 1 { 0.05 * (y1 - y0) } else { 0.0 };
+        c.draw_series(std::iter::once(Text::new(
+            name.clone(),
+            (a + 0.01 * (x1 - x0), y_text),
+            (FAMILY, 13),
+        )))
+        .map_err(err)?;
+    }
+    c.configure_mesh()
+        .x_desc(&chart.x_label)
+        .y_desc(&chart.y_label)
+        .label_style((FAMILY, 14))
+        .axis_desc_style((FAMILY, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    for s in &chart.series {
+        let colour = s.colour;
+        c.draw_series(LineSeries::new(
+            s.points.iter().copied(),
+            colour.stroke_width(2),
+        ))
+        .map_err(err)?
+        .label(&s.label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    if chart.series.len() > 1 {
+        c.configure_series_labels()
+            .label_font((FAMILY, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Write one figure made of `charts` laid out in `grid` (rows, columns) as `stem.png` and
+/// `stem.svg`; returns the two paths.
+pub fn write_figure(
+    stem: &Path,
+    charts: &[Chart],
+    grid: (usize, usize),
+    size: (u32, u32),
+) -> Result<Vec<PathBuf>, String> {
+    register_font()?;
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        for (area, chart) in root.split_evenly(grid).iter().zip(charts) {
+            draw(area, chart)?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        for (area, chart) in root.split_evenly(grid).iter().zip(charts) {
+            draw(area, chart)?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(vec![png, svg])
+}
+
+/// Phase intervals in minutes from the samples (consecutive samples of one phase).
+fn phase_bands(samples: &[Sample]) -> Vec<(String, f64, f64)> {
+    let mut out: Vec<(String, f64, f64)> = Vec::new();
+    for s in samples.iter().filter(|s| s.phase != "filling") {
+        let t = s.time / 60.0;
+        match out.last_mut() {
+            Some(last) if last.0 == s.phase => last.2 = t,
+            _ => {
+                let start = out.last().map_or(0.0, |l| l.2);
+                out.push((s.phase.to_string(), start, t));
+            }
+        }
+    }
+    out
+}
+
+fn series(label: &str, k: usize, samples: &[Sample], f: impl Fn(&Sample) -> f64) -> Series {
+    Series {
+        label: label.to_string(),
+        // the filling phase records one sample, its settled end state at process time 0
+        points: samples.iter().map(|s| (s.time / 60.0, f(s))).collect(),
+        colour: COLOURS[k],
+    }
+}
+
+/// Write every plot of a run into `dir` with file stem `name`; returns the written files.
+pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec<PathBuf>, String> {
+    let bands = phase_bands(samples);
+    let time = "process time [min]".to_string();
+    let mut files = Vec::new();
+    let mpa = 1e-6;
+    files.extend(write_figure(
+        &dir.join(format!("{name}_profile")),
+        &[
+            Chart {
+                title: "Temperature".into(),
+                x_label: time.clone(),
+                y_label: "temperature [°C]".into(),
+                series: vec![series("temperature", 1, samples, |s| {
+                    s.temperature - 273.15
+                })],
+                bands: bands.clone(),
+            },
+            Chart {
+                title: "Applied pressure".into(),
+                x_label: time.clone(),
+                y_label: "pressure [MPa]".into(),
+                series: vec![series("pressure", 0, samples, |s| s.pressure * mpa)],
+                bands: bands.clone(),
+            },
+        ],
+        (2, 1),
+        (1000, 800),
+    )?);
+    files.extend(write_figure(
+        &dir.join(format!("{name}_density")),
+        &[Chart {
+            title: "Relative density".into(),
+            x_label: time.clone(),
+            y_label: "relative density [-]".into(),
+            series: vec![series("relative density", 2, samples, |s| {
+                s.relative_density
+            })],
+            bands: bands.clone(),
+        }],
+        (1, 1),
+        (1000, 600),
+    )?);
+    files.extend(write_figure(
+        &dir.join(format!("{name}_axial")),
+        &[Chart {
+            title: "Axial stress and applied pressure".into(),
+            x_label: time.clone(),
+            y_label: "compression [MPa]".into(),
+            series: vec![
+                series("applied pressure", 0, samples, |s| s.pressure * mpa),
+                series("−σzz (eq. 25)", 1, samples, |s| -s.axial() * mpa),
+                series("−σrr", 2, samples, |s| -s.radial() * mpa),
+            ],
+            bands: bands.clone(),
+        }],
+        (1, 1),
+        (1000, 600),
+    )?);
+    files.extend(write_figure(
+        &dir.join(format!("{name}_principal")),
+        &[Chart {
+            title: "Principal stresses".into(),
+            x_label: time,
+            y_label: "principal stress [MPa]".into(),
+            series: (0..3)
+                .map(|k| {
+                    series(&format!("σ{}", k + 1), k, samples, |s| {
+                        s.principal_stress[k] * mpa
+                    })
+                })
+                .collect(),
+            bands,
+        }],
+        (1, 1),
+        (1000, 600),
+    )?);
+    if let Some(last) = samples.last() {
+        let f = &last.fields;
+        if !f.layers.is_empty() {
+            let h = last.height.max(f64::MIN_POSITIVE);
+            let lz = |k: usize| (k as f64 + 0.5) / f.layers.len() as f64 * h * 1e6;
+            let mut charts = vec![
+                Chart {
+                    title: format!("Layer stresses at t = {:.1} min", last.time / 60.0),
+                    x_label: "height [µm]".into(),
+                    y_label: "stress [MPa]".into(),
+                    series: vec![
+                        Series {
+                            label: "σzz".into(),
+                            points: f
+                                .layers
+                                .iter()
+                                .enumerate()
+                                .map(|(k, c)| (lz(k), c.axial() * mpa))
+                                .collect(),
+                            colour: COLOURS[1],
+                        },
+                        Series {
+                            label: "σrr".into(),
+                            points: f
+                                .layers
+                                .iter()
+                                .enumerate()
+                                .map(|(k, c)| (lz(k), c.radial() * mpa))
+                                .collect(),
+                            colour: COLOURS[2],
+                        },
+                    ],
+                    bands: vec![],
+                },
+                Chart {
+                    title: "Layer density".into(),
+                    x_label: "height [µm]".into(),
+                    y_label: "relative density [-]".into(),
+                    series: vec![Series {
+                        label: "density".into(),
+                        points: f
+                            .layers
+                            .iter()
+                            .enumerate()
+                            .map(|(k, c)| (lz(k), c.relative_density))
+                            .collect(),
+                        colour: COLOURS[2],
+                    }],
+                    bands: vec![],
+                },
+            ];
+            if !f.rings.is_empty() {
+                // ring k spans r²/R² in [k/n, (k+1)/n]: plot at its mid-area radius
+                let n = f.rings.len() as f64;
+                let radius = (f.rings[0].volume * n / (std::f64::consts::PI * h)).sqrt();
+                let rr = |k: usize| ((k as f64 + 0.5) / n).sqrt() * radius * 1e6;
+                charts.push(Chart {
+                    title: "Ring stresses".into(),
+                    x_label: "radius [µm]".into(),
+                    y_label: "stress [MPa]".into(),
+                    series: vec![
+                        Series {
+                            label: "σzz".into(),
+                            points: f
+                                .rings
+                                .iter()
+                                .enumerate()
+                                .map(|(k, c)| (rr(k), c.axial() * mpa))
+                                .collect(),
+                            colour: COLOURS[1],
+                        },
+                        Series {
+                            label: "σrr".into(),
+                            points: f
+                                .rings
+                                .iter()
+                                .enumerate()
+                                .map(|(k, c)| (rr(k), c.radial() * mpa))
+                                .collect(),
+                            colour: COLOURS[2],
+                        },
+                    ],
+                    bands: vec![],
+                });
+                charts.push(Chart {
+                    title: "Ring density".into(),
+                    x_label: "radius [µm]".into(),
+                    y_label: "relative density [-]".into(),
+                    series: vec![Series {
+                        label: "density".into(),
+                        points: f
+                            .rings
+                            .iter()
+                            .enumerate()
+                            .map(|(k, c)| (rr(k), c.relative_density))
+                            .collect(),
+                        colour: COLOURS[2],
+                    }],
+                    bands: vec![],
+                });
+            }
+            let rows = charts.len().div_ceil(2);
+            files.extend(write_figure(
+                &dir.join(format!("{name}_fields")),
+                &charts,
+                (rows, 2),
+                (1200, 450 * rows as u32),
+            )?);
+        }
+    }
+    Ok(files)
+}
