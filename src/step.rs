@@ -158,23 +158,31 @@ fn update_profiles(mut process: ResMut<Process>, material: Res<MaterialRes>) {
 /// Copy positions and velocities into the solver view; radii and masses when they change.
 pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
-    q: Query<(&ParticleIndex, &Position, &Velocity, &Radius, &Mass)>,
+    q: Query<(&ParticleIndex, &Position, &Velocity)>,
+    shape: Query<(&ParticleIndex, Ref<Radius>, Ref<Mass>)>,
 ) {
     let n = q.iter().len();
     let b = &mut *bodies;
-    if b.x.len() != n {
+    let resized = b.x.len() != n;
+    if resized {
         b.x.resize(n, Vec3::zeros());
         b.v.resize(n, Vec3::zeros());
         b.f.resize(n, Vec3::zeros());
         b.r.resize(n, 0.0);
         b.m.resize(n, 0.0);
     }
-    for (idx, x, v, r, m) in &q {
+    for (idx, x, v) in &q {
         let i = idx.0 as usize;
         b.x[i] = x.0;
         b.v[i] = v.0;
-        b.r[i] = r.0;
-        b.m[i] = m.0;
+    }
+    // radii and masses only when they changed (they rarely do)
+    for (idx, r, m) in &shape {
+        if resized || r.is_changed() || m.is_changed() {
+            let i = idx.0 as usize;
+            b.r[i] = r.0;
+            b.m[i] = m.0;
+        }
     }
 }
 
