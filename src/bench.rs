@@ -31,6 +31,8 @@ pub struct KernelTiming {
     pub ns_per_particle_step: f64,
     /// Particle–particle contacts at the end.
     pub contacts: usize,
+    /// Verlet-list builds during the timed steps.
+    pub rebuilds: u64,
 }
 
 /// Time `steps` steps of the first phase after `warm` untimed ones.
@@ -41,6 +43,11 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
     for _ in 0..warm {
         sim.step(StepMode::Advance);
     }
+    let builds0 = sim
+        .app
+        .world()
+        .resource::<crate::neighbour::VerletList>()
+        .builds;
     let t = Instant::now();
     for _ in 0..steps {
         sim.step(StepMode::Advance);
@@ -52,12 +59,19 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         .resource::<crate::step::StepTally>()
         .pairs
         .contacts;
+    let rebuilds = sim
+        .app
+        .world()
+        .resource::<crate::neighbour::VerletList>()
+        .builds
+        - builds0;
     Ok(KernelTiming {
         particles: n,
         steps,
         seconds,
         ns_per_particle_step: seconds * 1e9 / (n as f64 * steps as f64),
         contacts,
+        rebuilds,
     })
 }
 

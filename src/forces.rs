@@ -28,7 +28,7 @@ pub struct SolverBodies {
 pub struct PairTally {
     /// Pairs touching or bonded.
     pub contacts: usize,
-    /// Largest overlap relative to the smaller radius.
+    /// Largest overlap relative to the smaller radius (only when evaluating, `COMMIT = false`).
     pub max_relative_overlap: f64,
 }
 
@@ -44,16 +44,38 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     dt: f64,
 ) -> PairTally {
     let mut tally = PairTally::default();
+    let n = bodies.x.len();
+    assert!(
+        contacts.built_for == n && bodies.v.len() == n && bodies.r.len() == n && f.len() == n,
+        "the contact list and the solver view disagree on the particle count"
+    );
+    let (x, v, r) = (&bodies.x[..], &bodies.v[..], &bodies.r[..]);
+    let sqrt_s = mass_scaling.sqrt();
     let ContactList {
         pairs,
         state,
         force,
+        sqrt_reduced_mass,
         ..
     } = contacts;
-    for ((&(i, j), s), fk) in pairs.iter().zip(state.iter_mut()).zip(force.iter_mut()) {
+    for (((&(i, j), s), fk), root_m) in pairs
+        .iter()
+        .zip(state.iter_mut())
+        .zip(force.iter_mut())
+        .zip(sqrt_reduced_mass.iter())
+    {
         let (i, j) = (i as usize, j as usize);
-        let d = space.delta(&bodies.x[i], &bodies.x[j]);
-        let (ri, rj) = (bodies.r[i], bodies.r[j]);
+        // SAFETY: the Verlet list was built for `n` particles (checked above) from indices
+        // 0..n only, so i, j < n for every slice indexed here.
+        let (xi, xj, ri, rj) = unsafe {
+            (
+                x.get_unchecked(i),
+                x.get_unchecked(j),
+                *r.get_unchecked(i),
+                *r.get_unchecked(j),
+            )
+        };
+        let d = space.delta(xi, xj);
         let sum = ri + rj;
         let dist2 = d.norm_squared();
         if dist2 >= sum * sum {
@@ -65,23 +87,30 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
             continue;
         }
         let dist = dist2.sqrt();
-        let n = d / dist;
-        let (mi, mj) = (bodies.m[i], bodies.m[j]);
+        let nv = d * (1.0 / dist);
+        // SAFETY: as above
+        let (vi, vj) = unsafe { (v.get_unchecked(i), v.get_unchecked(j)) };
         let g = PairGeometry {
             overlap: sum - dist,
-            approach_rate: (bodies.v[i] - bodies.v[j]).dot(&n),
+            approach_rate: (vi - vj).dot(&nv),
             r_star: ri * rj / sum,
             r_min: ri.min(rj),
-            reduced_mass: mi * mj / (mi + mj) * mass_scaling,
+            sqrt_reduced_mass: *root_m * sqrt_s,
             dt,
         };
         let fn_ = law.normal_force::<COMMIT>(&g, s);
         *fk = fn_;
-        let fv = n * fn_;
-        f[i] -= fv;
-        f[j] += fv;
+        let fv = nv * fn_;
+        // SAFETY: as above
+        unsafe {
+            *f.get_unchecked_mut(i) -= fv;
+            *f.get_unchecked_mut(j) += fv;
+        }
         tally.contacts += 1;
-        tally.max_relative_overlap = tally.max_relative_overlap.max(g.overlap / g.r_min);
+        if !COMMIT {
+            // measured when evaluating for a record, not in every step
+            tally.max_relative_overlap = tally.max_relative_overlap.max(g.overlap / g.r_min);
+        }
     }
     tally
 }

@@ -180,13 +180,14 @@ fn main() -> ExitCode {
                     drop(sim);
                     let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
                     println!(
-                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step (single thread), {} contacts",
+                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step (single thread), {} contacts, {} Verlet rebuilds",
                         loaded.pipeline.name,
                         t.particles,
                         t.steps,
                         t.seconds,
                         t.ns_per_particle_step,
-                        t.contacts
+                        t.contacts,
+                        t.rebuilds
                     );
                 }
                 Some(v) => {

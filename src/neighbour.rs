@@ -29,8 +29,8 @@ impl Space for FreeSpace {
 pub struct PeriodicSpace {
     /// Box size, m.
     pub size: Vec3,
-    /// 1 / size.
-    pub inv: Vec3,
+    /// size / 2.
+    pub half: Vec3,
 }
 
 impl PeriodicSpace {
@@ -38,19 +38,46 @@ impl PeriodicSpace {
     pub fn new(size: Vec3) -> Self {
         PeriodicSpace {
             size,
-            inv: Vec3::new(1.0 / size.x, 1.0 / size.y, 1.0 / size.z),
+            half: size * 0.5,
         }
+    }
+
+    /// Minimum image of a separation `d` whose components lie within ±1.5 box lengths (true
+    /// for positions kept in the box by [`PeriodicSpace::wrap`] and moved less than half a box
+    /// since). Comparisons instead of `round`, which is a library call on baseline x86-64.
+    #[inline(always)]
+    pub fn image(&self, mut d: Vec3) -> Vec3 {
+        for k in 0..3 {
+            let x = d[k];
+            d[k] = if x > self.half[k] {
+                x - self.size[k]
+            } else if x < -self.half[k] {
+                x + self.size[k]
+            } else {
+                x
+            };
+        }
+        d
+    }
+
+    /// Bring a position that left the box by less than a box length back into [0, l).
+    #[inline(always)]
+    pub fn wrap(&self, mut x: Vec3) -> Vec3 {
+        for k in 0..3 {
+            if x[k] >= self.size[k] {
+                x[k] -= self.size[k];
+            } else if x[k] < 0.0 {
+                x[k] += self.size[k];
+            }
+        }
+        x
     }
 }
 
 impl Space for PeriodicSpace {
     #[inline(always)]
     fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3 {
-        let mut d = b - a;
-        for k in 0..3 {
-            d[k] -= self.size[k] * (d[k] * self.inv[k]).round();
-        }
-        d
+        self.image(b - a)
     }
 }
 
@@ -63,6 +90,10 @@ pub struct ContactList {
     pub state: Vec<ContactState>,
     /// Normal force of each pair at the last evaluation, N (positive = repulsive).
     pub force: Vec<f64>,
+    /// √(m_i m_j / (m_i + m_j)) of each pair (unscaled masses), √kg.
+    pub sqrt_reduced_mass: Vec<f64>,
+    /// Number of particles the pairs were built for (every index is below it).
+    pub built_for: usize,
     // scratch for rebuilds, kept to avoid re-allocation
     new_pairs: Vec<(u32, u32)>,
     new_state: Vec<ContactState>,
@@ -98,23 +129,31 @@ impl VerletList {
         }
     }
 
-    /// Whether some particle moved more than half the skin since the last build.
-    pub fn needs_rebuild(&self, x: &[Vec3]) -> bool {
+    /// Whether some particle moved more than half the skin since the last build (through a
+    /// periodic face, by its minimum image).
+    pub fn needs_rebuild(&self, x: &[Vec3], periodic: Option<&PeriodicSpace>) -> bool {
         if self.dirty || self.reference.len() != x.len() {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
-        x.iter()
-            .zip(&self.reference)
-            .any(|(a, b)| (a - b).norm_squared() > limit)
+        let moved = |d: Vec3| d.norm_squared() > limit;
+        match periodic {
+            Some(p) => x
+                .iter()
+                .zip(&self.reference)
+                .any(|(a, b)| moved(p.image(a - b))),
+            None => x.iter().zip(&self.reference).any(|(a, b)| moved(a - b)),
+        }
     }
 
-    /// Rebuild the candidate pairs from positions `x` and radii `r`, carrying history over.
+    /// Rebuild the candidate pairs from positions `x`, radii `r` and masses `m`, carrying
+    /// history over.
     /// `periodic` is the box size for a periodic container.
     pub fn rebuild(
         &mut self,
         x: &[Vec3],
         r: &[f64],
+        m: &[f64],
         periodic: Option<Vec3>,
         contacts: &mut ContactList,
     ) {
@@ -128,6 +167,8 @@ impl VerletList {
             contacts.pairs.clear();
             contacts.state.clear();
             contacts.force.clear();
+            contacts.sqrt_reduced_mass.clear();
+            contacts.built_for = 0;
             return;
         }
         let r_max = r.iter().cloned().fold(0.0, f64::max);
@@ -158,13 +199,15 @@ impl VerletList {
         }
         let dims: [usize; 3] = [0, 1, 2].map(|k| ((ext[k] / cell).floor() as usize).max(1));
         let ncell = dims[0] * dims[1] * dims[2];
+        let scale: [f64; 3] = [0, 1, 2].map(|k| dims[k] as f64 / ext[k]);
         let coord = |p: &Vec3, k: usize| -> usize {
-            let t = if periodic.is_some() {
-                (p[k] - lo[k]).rem_euclid(ext[k]) / ext[k]
-            } else {
-                (p[k] - lo[k]) / ext[k]
-            };
-            ((t * dims[k] as f64) as usize).min(dims[k] - 1)
+            let mut y = p[k] - lo[k];
+            if periodic.is_some() && !(0.0..ext[k]).contains(&y) {
+                // positions are kept in the box; this is for a caller that did not
+                y = y.rem_euclid(ext[k]);
+            }
+            // a negative float casts to 0, so the clamp covers both ends
+            ((y * scale[k]) as usize).min(dims[k] - 1)
         };
         self.cell_of.clear();
         self.cell_start.clear();
@@ -256,6 +299,14 @@ impl VerletList {
         std::mem::swap(&mut contacts.state, &mut contacts.new_state);
         contacts.force.clear();
         contacts.force.resize(contacts.pairs.len(), 0.0);
+        contacts.sqrt_reduced_mass.clear();
+        contacts
+            .sqrt_reduced_mass
+            .extend(contacts.pairs.iter().map(|&(i, j)| {
+                let (a, b) = (m[i as usize], m[j as usize]);
+                (a * b / (a + b)).sqrt()
+            }));
+        contacts.built_for = n;
     }
 }
 
@@ -298,7 +349,7 @@ mod tests {
         for periodic in [None, Some(l)] {
             let mut v = VerletList::new(0.3);
             let mut c = ContactList::default();
-            v.rebuild(&x, &r, periodic, &mut c);
+            v.rebuild(&x, &r, &r, periodic, &mut c);
             assert_eq!(
                 c.pairs,
                 brute(&x, &r, 0.3, periodic),
@@ -317,7 +368,7 @@ mod tests {
         let r = vec![1.0; 3];
         let mut v = VerletList::new(0.2);
         let mut c = ContactList::default();
-        v.rebuild(&x, &r, None, &mut c);
+        v.rebuild(&x, &r, &r, None, &mut c);
         assert_eq!(c.pairs, vec![(0, 1)]);
         c.state[0].rest_overlap = 0.05;
         let x2 = vec![
@@ -325,7 +376,7 @@ mod tests {
             Vec3::new(1.9, 0.0, 0.0),
             Vec3::new(3.5, 0.0, 0.0),
         ];
-        v.rebuild(&x2, &r, None, &mut c);
+        v.rebuild(&x2, &r, &r, None, &mut c);
         assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
         assert_eq!(c.state[0].rest_overlap, 0.05);
         assert_eq!(c.state[1], ContactState::default());

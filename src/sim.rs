@@ -21,6 +21,10 @@ use bevy_state::app::StatesPlugin;
 use bevy_state::prelude::*;
 use std::time::Instant;
 
+/// Verlet skin as a fraction of the smallest radius (3 µm for the benchmark's 7 µm spheres,
+/// as the LAMMPS and LIGGGHTS runs of `bench/CASE.md` use).
+pub const SKIN: f64 = 0.4;
+
 /// Solid fraction of the random loose cloud a generated powder starts from.
 pub const CLOUD_DENSITY: f64 = 0.30;
 
@@ -316,7 +320,7 @@ impl Simulation {
             &p.material,
         ));
         app.insert_resource(walls);
-        app.insert_resource(VerletList::new(0.2 * r_min));
+        app.insert_resource(VerletList::new(SKIN * r_min));
         app.insert_resource(SpecimenInfo {
             solid_volume: vs,
             mean_radius,

@@ -92,6 +92,10 @@ pub fn advancing(p: Res<Process>) -> bool {
 pub fn in_die(w: Res<Walls>) -> bool {
     w.is_die()
 }
+/// Whether the container is a periodic box.
+pub fn in_periodic_box(w: Res<Walls>) -> bool {
+    matches!(*w, Walls::Periodic(_))
+}
 /// Whether gravity is on in this phase.
 pub fn gravity_on(p: Res<Process>) -> bool {
     p.gravity.is_some()
@@ -144,7 +148,10 @@ impl Plugin for StepPlugin {
                     .chain()
                     .in_set(StepSet::BodyForces),
                 measure.run_if(evaluating).in_set(StepSet::Measure),
-                integrate.run_if(advancing).in_set(StepSet::Integrate),
+                (integrate, wrap_periodic.run_if(in_periodic_box))
+                    .chain()
+                    .run_if(advancing)
+                    .in_set(StepSet::Integrate),
                 advance_clock.run_if(advancing).in_set(StepSet::Clock),
             ),
         );
@@ -192,12 +199,18 @@ fn update_neighbours(
     mut contacts: ResMut<ContactList>,
     walls: Res<Walls>,
 ) {
-    if verlet.needs_rebuild(&bodies.x) {
-        let periodic = match &*walls {
-            Walls::Periodic(p) => Some(p.size),
-            _ => None,
-        };
-        verlet.rebuild(&bodies.x, &bodies.r, periodic, &mut contacts);
+    let periodic = match &*walls {
+        Walls::Periodic(p) => Some(p),
+        _ => None,
+    };
+    if verlet.needs_rebuild(&bodies.x, periodic) {
+        verlet.rebuild(
+            &bodies.x,
+            &bodies.r,
+            &bodies.m,
+            periodic.map(|p| p.size),
+            &mut contacts,
+        );
     }
 }
 
@@ -327,6 +340,17 @@ fn integrate(
     }
     if bad.is_some() {
         tally.non_finite = bad;
+    }
+}
+
+/// Keep positions in a periodic box inside [0, l) (minimum images stay valid).
+fn wrap_periodic(mut q: Query<&mut Position>, walls: Res<Walls>) {
+    let Walls::Periodic(p) = &*walls else { return };
+    for mut x in &mut q {
+        let w = p.wrap(x.0);
+        if w != x.0 {
+            x.0 = w;
+        }
     }
 }
 

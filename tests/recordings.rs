@@ -1,6 +1,9 @@
 //! Tests on recorded outputs, the user's own workflow: run a short pipeline, read the MCAP back
 //! with the mcap crate and check the physics; compare the `/process` series with the golden
-//! file `tests/golden/small_die_process.csv` (regenerate with `SINTERDEM_BLESS=1`).
+//! file `tests/golden/small_die_process.csv`. The golden file pins the exact numerics: a change
+//! that alters round-off (a reordered sum, a different but equivalent formula) changes a granular
+//! trajectory, so such a change must re-bless it deliberately with
+//! `SINTERDEM_BLESS=1 cargo test --release --test recordings` and say so in its commit.
 #![cfg(feature = "mcap")]
 
 use sinterdem::config::load_pipeline;

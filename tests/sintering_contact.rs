@@ -32,7 +32,7 @@ fn geometry(u: f64, rate: f64, dt: f64) -> PairGeometry {
         approach_rate: rate,
         r_star: 2.5e-6,
         r_min: 5e-6,
-        reduced_mass: 1.0,
+        sqrt_reduced_mass: 1.0,
         dt,
     }
 }

@@ -22,7 +22,12 @@ impl KelvinVoigt {
     /// Damping coefficient c_n = ζ · 2 √(m* k_n) (eq. 9, 10), kg/s.
     #[inline]
     pub fn damping(&self, reduced_mass: f64) -> f64 {
-        self.damping_ratio * 2.0 * (reduced_mass * self.stiffness).sqrt()
+        self.damping_from_root(reduced_mass.sqrt())
+    }
+    /// The same from √m*.
+    #[inline]
+    pub fn damping_from_root(&self, sqrt_reduced_mass: f64) -> f64 {
+        self.damping_ratio * 2.0 * self.stiffness.sqrt() * sqrt_reduced_mass
     }
 }
 
@@ -46,6 +51,6 @@ impl ContactLaw for KelvinVoigt {
         if s.bonded {
             return elastic;
         }
-        (elastic + self.damping(g.reduced_mass) * g.approach_rate).max(0.0)
+        (elastic + self.damping_from_root(g.sqrt_reduced_mass) * g.approach_rate).max(0.0)
     }
 }

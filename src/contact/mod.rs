@@ -57,8 +57,9 @@ pub struct PairGeometry {
     pub r_star: f64,
     /// Smaller radius, m.
     pub r_min: f64,
-    /// Reduced scaled mass m_i m_j / (m_i + m_j) × S, kg (for a wall: m_i S).
-    pub reduced_mass: f64,
+    /// Square root of the reduced scaled mass √(m_i m_j / (m_i + m_j) × S), √kg (for a wall:
+    /// √(m_i S)); the force loop keeps the unscaled root per pair.
+    pub sqrt_reduced_mass: f64,
     /// Step over which the history advances, s.
     pub dt: f64,
 }
