@@ -206,6 +206,9 @@ impl Simulation {
                 v
             }
         };
+        if !matches!(p.powder, Powder::Particles(_)) {
+            spatial_order(&mut particles);
+        }
         let n = particles.len();
         let radii: Vec<f64> = particles.iter().map(|q| q.radius).collect();
         let vs = solid_volume(&radii);
@@ -846,6 +849,30 @@ fn median_energy_ratio(energies: &[(f64, f64)]) -> f64 {
     }
     r.sort_by(|a, b| a.total_cmp(b));
     r[r.len() / 2]
+}
+
+/// Number generated and file powders in a spatial order (cells of two largest diameters,
+/// lexicographic in z, y, x), so that neighbours sit close in memory and the force loop stays in
+/// cache; explicit `Particles([…])` keep the order the user gave.
+fn spatial_order(particles: &mut [ParticleInit]) {
+    if particles.len() < 2 {
+        return;
+    }
+    let r_max = particles.iter().map(|q| q.radius).fold(0.0, f64::max);
+    let cell = 4.0 * r_max;
+    let mut lo = particles[0].position;
+    for q in particles.iter() {
+        lo = lo.inf(&q.position);
+    }
+    let key = |q: &ParticleInit| {
+        let c = (q.position - lo) / cell;
+        (c.z.floor() as i64, c.y.floor() as i64, c.x.floor() as i64)
+    };
+    particles.sort_by(|a, b| {
+        key(a)
+            .cmp(&key(b))
+            .then(a.position.x.total_cmp(&b.position.x))
+    });
 }
 
 /// Largest kinetic / elastic energy ratio among samples whose elastic energy is at least 1 % of

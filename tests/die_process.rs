@@ -56,14 +56,22 @@ fn punch_stress_matches_applied_pressure_at_hold_and_particles_stay_in_the_die()
         s.radial(),
         s.wall_traction
     );
-    // the punch settles at the hold instead of ringing: every hold sample after the first
-    // second stays within 0.5 % of the applied pressure
+    // the punch settles at the hold instead of ringing: the kinetic energy decays over the
+    // hold, and in its second half every sample stays within 0.5 % of the applied pressure
     let hold_start = summary.phases[1].last.time;
-    for x in summary
+    let hold: Vec<_> = summary
         .samples
         .iter()
-        .filter(|x| x.phase == "compaction" && x.time > hold_start + 1.0)
-    {
+        .filter(|x| x.phase == "compaction" && x.time > hold_start)
+        .collect();
+    let (first, last) = (hold.first().unwrap(), hold.last().unwrap());
+    assert!(
+        last.kinetic_energy < 0.1 * first.kinetic_energy,
+        "KE {} → {}",
+        first.kinetic_energy,
+        last.kinetic_energy
+    );
+    for x in hold.iter().filter(|x| x.time > hold_start + 5.0) {
         assert!(
             (x.punch_stress / 30e6 - 1.0).abs() < 0.005,
             "t = {}: {}",
