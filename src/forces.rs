@@ -32,7 +32,67 @@ pub struct PairTally {
     pub max_relative_overlap: f64,
 }
 
+/// Candidate pairs per parallel task: big enough that a task outweighs its scheduling.
+pub const PAIRS_PER_TASK: usize = 4096;
+
+/// One candidate pair: `None` when apart (its history is reset when committing), else the unit
+/// normal from i to j, the normal force and the overlap over the smaller radius.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair<L: ContactLaw, S: Space, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    x: &[Vec3],
+    v: &[Vec3],
+    r: &[f64],
+    (i, j): (usize, usize),
+    s: &mut ContactState,
+    root_m: f64,
+    sqrt_s: f64,
+    dt: f64,
+) -> Option<(Vec3, f64, f64)> {
+    // SAFETY: the Verlet list was built for `x.len()` particles (checked by the caller) from
+    // indices 0..n only, so i, j < n for every slice indexed here.
+    let (xi, xj, ri, rj) = unsafe {
+        (
+            x.get_unchecked(i),
+            x.get_unchecked(j),
+            *r.get_unchecked(i),
+            *r.get_unchecked(j),
+        )
+    };
+    let d = space.delta(xi, xj);
+    let sum = ri + rj;
+    let dist2 = d.norm_squared();
+    if dist2 >= sum * sum {
+        // apart: no force, and a neck or history is lost
+        if COMMIT && s.touching {
+            *s = ContactState::default();
+        }
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let nv = d * (1.0 / dist);
+    // SAFETY: as above
+    let (vi, vj) = unsafe { (v.get_unchecked(i), v.get_unchecked(j)) };
+    let g = PairGeometry {
+        overlap: sum - dist,
+        approach_rate: (vi - vj).dot(&nv),
+        r_star: ri * rj / sum,
+        r_min: ri.min(rj),
+        sqrt_reduced_mass: root_m * sqrt_s,
+        dt,
+    };
+    let fn_ = law.normal_force::<COMMIT>(&g, s);
+    Some((nv, fn_, if COMMIT { 0.0 } else { g.overlap / g.r_min }))
+}
+
 /// Particle–particle forces of every candidate pair, added into `f`.
+///
+/// With more than one rayon thread the pairs are evaluated in parallel tasks of
+/// [`PAIRS_PER_TASK`] pairs that only write their own pair's force and normal; the forces are
+/// then added to the particles in pair order by one thread, with the same operations as the
+/// serial loop, so the result is bitwise the same for any number of threads.
 #[inline(never)]
 pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     law: &L,
@@ -43,7 +103,6 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     mass_scaling: f64,
     dt: f64,
 ) -> PairTally {
-    let mut tally = PairTally::default();
     let n = bodies.x.len();
     assert!(
         contacts.built_for == n && bodies.v.len() == n && bodies.r.len() == n && f.len() == n,
@@ -55,9 +114,68 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         pairs,
         state,
         force,
+        normal,
         sqrt_reduced_mass,
         ..
     } = contacts;
+    let add = |t: PairTally, u: PairTally| PairTally {
+        contacts: t.contacts + u.contacts,
+        max_relative_overlap: t.max_relative_overlap.max(u.max_relative_overlap),
+    };
+    if rayon::current_num_threads() > 1 && pairs.len() >= 2 * PAIRS_PER_TASK {
+        use rayon::prelude::*;
+        normal.resize(pairs.len(), Vec3::zeros());
+        let tally = pairs
+            .par_chunks(PAIRS_PER_TASK)
+            .zip(state.par_chunks_mut(PAIRS_PER_TASK))
+            .zip(force.par_chunks_mut(PAIRS_PER_TASK))
+            .zip(normal.par_chunks_mut(PAIRS_PER_TASK))
+            .zip(sqrt_reduced_mass.par_chunks(PAIRS_PER_TASK))
+            .map(|((((p, st), fo), no), rm)| {
+                let mut t = PairTally::default();
+                for k in 0..p.len() {
+                    let (i, j) = (p[k].0 as usize, p[k].1 as usize);
+                    match pair::<L, S, COMMIT>(
+                        law,
+                        space,
+                        x,
+                        v,
+                        r,
+                        (i, j),
+                        &mut st[k],
+                        rm[k],
+                        sqrt_s,
+                        dt,
+                    ) {
+                        None => {
+                            fo[k] = 0.0;
+                            no[k] = Vec3::repeat(f64::NAN);
+                        }
+                        Some((nv, fn_, ov)) => {
+                            fo[k] = fn_;
+                            no[k] = nv;
+                            t.contacts += 1;
+                            t.max_relative_overlap = t.max_relative_overlap.max(ov);
+                        }
+                    }
+                }
+                t
+            })
+            .reduce(PairTally::default, add);
+        for ((&(i, j), &fn_), nv) in pairs.iter().zip(force.iter()).zip(normal.iter()) {
+            if nv.x.is_nan() {
+                continue;
+            }
+            let fv = nv * fn_;
+            // SAFETY: as in `pair`
+            unsafe {
+                *f.get_unchecked_mut(i as usize) -= fv;
+                *f.get_unchecked_mut(j as usize) += fv;
+            }
+        }
+        return tally;
+    }
+    let mut tally = PairTally::default();
     for (((&(i, j), s), fk), root_m) in pairs
         .iter()
         .zip(state.iter_mut())
@@ -65,51 +183,24 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         .zip(sqrt_reduced_mass.iter())
     {
         let (i, j) = (i as usize, j as usize);
-        // SAFETY: the Verlet list was built for `n` particles (checked above) from indices
-        // 0..n only, so i, j < n for every slice indexed here.
-        let (xi, xj, ri, rj) = unsafe {
-            (
-                x.get_unchecked(i),
-                x.get_unchecked(j),
-                *r.get_unchecked(i),
-                *r.get_unchecked(j),
-            )
-        };
-        let d = space.delta(xi, xj);
-        let sum = ri + rj;
-        let dist2 = d.norm_squared();
-        if dist2 >= sum * sum {
-            // apart: no force, and a neck or history is lost
-            if COMMIT && s.touching {
-                *s = ContactState::default();
+        match pair::<L, S, COMMIT>(law, space, x, v, r, (i, j), s, *root_m, sqrt_s, dt) {
+            None => *fk = 0.0,
+            Some((nv, fn_, ov)) => {
+                *fk = fn_;
+                let fv = nv * fn_;
+                // SAFETY: as in `pair`
+                unsafe {
+                    *f.get_unchecked_mut(i) -= fv;
+                    *f.get_unchecked_mut(j) += fv;
+                }
+                tally = add(
+                    tally,
+                    PairTally {
+                        contacts: 1,
+                        max_relative_overlap: ov,
+                    },
+                );
             }
-            *fk = 0.0;
-            continue;
-        }
-        let dist = dist2.sqrt();
-        let nv = d * (1.0 / dist);
-        // SAFETY: as above
-        let (vi, vj) = unsafe { (v.get_unchecked(i), v.get_unchecked(j)) };
-        let g = PairGeometry {
-            overlap: sum - dist,
-            approach_rate: (vi - vj).dot(&nv),
-            r_star: ri * rj / sum,
-            r_min: ri.min(rj),
-            sqrt_reduced_mass: *root_m * sqrt_s,
-            dt,
-        };
-        let fn_ = law.normal_force::<COMMIT>(&g, s);
-        *fk = fn_;
-        let fv = nv * fn_;
-        // SAFETY: as above
-        unsafe {
-            *f.get_unchecked_mut(i) -= fv;
-            *f.get_unchecked_mut(j) += fv;
-        }
-        tally.contacts += 1;
-        if !COMMIT {
-            // measured when evaluating for a record, not in every step
-            tally.max_relative_overlap = tally.max_relative_overlap.max(g.overlap / g.r_min);
         }
     }
     tally

@@ -17,6 +17,9 @@ use std::process::ExitCode;
     about = "DEM simulation of powder compaction and sintering"
 )]
 struct Cli {
+    /// Threads of the force loop (default 1). Results are bitwise the same for any count.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -109,6 +112,21 @@ impl Progress for Bar {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // the whole command runs on a worker of the pool, so that the step's serial parts and its
+    // parallel force loop share the same threads instead of competing for the cores
+    // one thread by default: on 2 cores the parallel pair loop does not pay yet (see
+    // docs/performance.md); results are bitwise the same for any count
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(cli.threads.unwrap_or(1).max(1));
+    match pool.build() {
+        Ok(pool) => pool.install(|| command(cli)),
+        Err(e) => {
+            eprintln!("error: cannot start the thread pool: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn command(cli: Cli) -> ExitCode {
     let command = cli.command.unwrap_or(Command::Run {
         file: None,
         out: PathBuf::from("recordings"),

@@ -90,6 +90,8 @@ pub struct ContactList {
     pub state: Vec<ContactState>,
     /// Normal force of each pair at the last evaluation, N (positive = repulsive).
     pub force: Vec<f64>,
+    /// Unit normal of each pair at the last evaluation (scratch of the parallel force loop).
+    pub normal: Vec<Vec3>,
     /// √(m_i m_j / (m_i + m_j)) of each pair (unscaled masses), √kg.
     pub sqrt_reduced_mass: Vec<f64>,
     /// Number of particles the pairs were built for (every index is below it).
