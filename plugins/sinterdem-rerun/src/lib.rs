@@ -8,7 +8,7 @@
 //! | `specimen/particles` | Points3D | centres (m), radii (m), colour by particle mean stress |
 //! | `specimen/die` | Cylinders3D (static) | the die wall, wireframe |
 //! | `specimen/punch` | Cylinders3D | the top punch at its current height |
-//! | `process/temperature`, `process/pressure`, `process/relative_density`, … | Scalars | the `/process` series |
+//! | `process/temperature`, `process/pressure`, `process/relative_density`, `process/contacts`, … | Scalars | the `/process` series |
 //! | `stress/axial`, `stress/radial`, `stress/principal/{1,2,3}` | Scalars | Pa, tension positive |
 //! | `stress/tensor` | Tensor 3×3 | the specimen stress (eq. 25) |
 //! | `phase` | TextLog | one entry per phase start |
