@@ -277,15 +277,21 @@ pub fn sphere_volume(r: f64) -> f64 {
     4.0 / 3.0 * std::f64::consts::PI * r * r * r
 }
 
-/// Kinetic energy ½ Σ m S v², J.
+/// Kinetic energy ½ Σ m S v², J, with the velocities at the time of the positions: the
+/// central-difference scheme keeps half-step velocities, so `v_n = v_{n−1/2} + F_n/(m S) Δt/2`.
 pub fn kinetic_energy(bodies: &SolverBodies, mass_scaling: f64) -> f64 {
-    0.5 * mass_scaling
-        * bodies
-            .m
-            .iter()
-            .zip(&bodies.v)
-            .map(|(m, v)| m * v.norm_squared())
-            .sum::<f64>()
+    kinetic_energy_at(bodies, mass_scaling, 0.0)
+}
+
+/// [`kinetic_energy`] with the half-step correction over `dt` (0: the stored velocities).
+pub fn kinetic_energy_at(bodies: &SolverBodies, mass_scaling: f64, dt: f64) -> f64 {
+    let mut e = 0.0;
+    for ((m, v), f) in bodies.m.iter().zip(&bodies.v).zip(&bodies.f) {
+        let inertia = m * mass_scaling;
+        let vn = v + f * (0.5 * dt / inertia);
+        e += inertia * vn.norm_squared();
+    }
+    0.5 * e
 }
 
 /// Principal stresses of a sample's tensor.

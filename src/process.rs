@@ -111,7 +111,8 @@ impl Process {
 
 /// Critical time step of the mass-scaled system, s: the undamped pair limit `2/ω`,
 /// `ω = √(k_n / m*)`, for two of the lightest particles (`m* = m_min S / 2`), reduced for the
-/// dashpot by `√(1 + ζ²) − ζ`. Dense packings with many contacts need a safety of 0.5 or less.
+/// dashpot by `√(1 + ζ²) − ζ`. Dense packings with many contacts need a smaller step: see
+/// [`stable_time_step`], the limit that holds for any packing.
 pub fn critical_time_step(m_min: f64, material: &Material, mass_scaling: f64) -> f64 {
     let reduced = 0.5 * m_min * mass_scaling;
     let omega = (material.contact_stiffness / reduced).sqrt();
@@ -126,13 +127,30 @@ pub fn choose_time_step(
     material: &Material,
 ) -> Result<(f64, f64), String> {
     let critical = critical_time_step(m_min, material, integrator.mass_scaling);
+    let stable = stable_time_step(m_min, material, integrator.mass_scaling);
     match integrator.time_step {
         TimeStep::Auto { safety } => Ok((safety * critical, critical)),
-        TimeStep::Fixed(dt) if dt <= critical => Ok((dt, critical)),
+        TimeStep::Fixed(dt) if dt <= stable => Ok((dt, critical)),
         TimeStep::Fixed(dt) => Err(format!(
-            "the fixed time step {dt:.3e} s is above the stable limit {critical:.3e} s of this \
-             system (mass scaling {:.3e}); use at most {critical:.3e} s or Auto(safety: …)",
+            "the fixed time step {dt:.3e} s is above the stable limit {stable:.3e} s of this \
+             system (mass scaling {:.3e}; the pair critical step is {critical:.3e} s); use at \
+             most {stable:.3e} s or Auto(safety: …)",
             integrator.mass_scaling
         )),
     }
+}
+
+/// Most coordinated sphere assumed by [`stable_time_step`] (the kissing number of equal spheres).
+pub const MAX_COORDINATION: f64 = 12.0;
+
+/// Time step below which central differences are stable for any packing, s: Gershgorin's bound
+/// `ω_max² ≤ 2 Z_max k_n / (m_min S)` on the stiffness of spheres with at most
+/// [`MAX_COORDINATION`] contacts, `dt = 2/ω_max`, reduced for the dashpot like
+/// [`critical_time_step`]. It is 0.29 of the pair critical step, so `Auto(safety: 0.29)` or less
+/// is always inside it.
+pub fn stable_time_step(m_min: f64, material: &Material, mass_scaling: f64) -> f64 {
+    let omega =
+        (2.0 * MAX_COORDINATION * material.contact_stiffness / (m_min * mass_scaling)).sqrt();
+    let z = material.damping_ratio;
+    2.0 / omega * ((1.0 + z * z).sqrt() - z)
 }

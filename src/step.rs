@@ -8,7 +8,7 @@ use crate::container::Walls;
 use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
 use crate::math::{Mat3, Vec3};
 use crate::measure::{
-    FieldGeometry, Sample, fields, kinetic_energy, principal, sphere_volume, stresses,
+    FieldGeometry, Sample, fields, kinetic_energy_at, principal, sphere_volume, stresses,
 };
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, VerletList};
 use crate::process::{Process, StepMode};
@@ -430,7 +430,7 @@ fn measure(
         principal_stress: principal(&stress),
         coordination: 2.0 * tally.pairs.contacts as f64 / n,
         contacts: tally.pairs.contacts,
-        kinetic_energy: kinetic_energy(&bodies, s),
+        kinetic_energy: kinetic_energy_at(&bodies, s, process.dt),
         elastic_energy: res.elastic_energy,
         wall_traction,
         max_relative_overlap: tally
