@@ -66,7 +66,9 @@ impl DieState {
 /// therefore no faster than the specimen's own dynamics (so the punch settles instead of ringing at
 /// a hold) and the PI pair (`T_i = 2τ`, damping ratio ≈ 0.7) tracks ramps and creep without
 /// steady lag. Its state carries over from one phase to the next.
-/// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active.
+/// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active. The
+/// gain is also capped at `0.5/(n k_n Δt)`, `n` the particles touching the punch, so the servo
+/// is stable on its own whatever `K` (one or two particles in a die make `K` meaningless).
 #[derive(Debug, Clone, Default)]
 pub struct PunchServo {
     /// ∫ e dt, N s.
@@ -78,6 +80,8 @@ pub struct PunchServo {
 pub struct ServoInput {
     /// Measured force of the particles on the top punch, N.
     pub contact_force: f64,
+    /// Particles touching the top punch.
+    pub punch_contacts: usize,
     /// Applied pressure, Pa, and its rate, Pa/s.
     pub pressure: f64,
     /// Rate of the applied pressure, Pa/s.
@@ -122,7 +126,10 @@ impl PunchServo {
         );
         let k = modulus * area / h;
         let tau = Self::time_constant(inp, h) / std::f64::consts::TAU;
-        let gain = 1.0 / (tau * k);
+        // explicit stability of the servo itself: the punch may not move, in one step, more than
+        // half the force error over the stiffness of its own contacts (n k_n bounds it above)
+        let local = inp.punch_contacts.max(1) as f64 * inp.stiffness;
+        let gain = (1.0 / (tau * k)).min(0.5 / (local * inp.dt));
         let error = inp.contact_force - inp.pressure * area;
         let feed_forward = -inp.pressure_rate * area / k;
         let v_max = 0.05 * h / tau;

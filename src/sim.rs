@@ -126,7 +126,8 @@ impl Simulation {
                         Region::Cylinder {
                             radius: diameter / 2.0,
                             z0: 0.0,
-                            z1: vs / (area * CLOUD_DENSITY),
+                            // at least a few of the largest diameters, for tiny counts and wide size ratios
+                            z1: (vs / (area * CLOUD_DENSITY)).max(3.0 * radii[0]),
                         }
                     }
                     Container::PeriodicBox { size } => {
@@ -755,6 +756,7 @@ impl Simulation {
         let m = &world.resource::<MaterialRes>().0;
         let inp = crate::container::ServoInput {
             contact_force: 0.0,
+            punch_contacts: 0,
             pressure: 0.0,
             pressure_rate: 0.0,
             coordination: 6.0,

@@ -54,6 +54,7 @@ fn punch_servo(
     let n = bodies.x.len().max(1) as f64;
     let inp = ServoInput {
         contact_force: die.last.top_force,
+        punch_contacts: die.last.top_contacts,
         pressure: process.pressure,
         pressure_rate: process.pressure_rate,
         coordination: 2.0 * tally.pairs.contacts as f64 / n,

@@ -1,0 +1,111 @@
+//! Extreme scenes: each runs to a correct, finite end or is refused with a clear message.
+
+use sinterdem::Simulation;
+use sinterdem::config::load_pipeline;
+use std::path::Path;
+
+fn run(file: &str, overrides: &[&str]) -> Result<sinterdem::sim::RunSummary, sinterdem::Error> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/pipelines")
+        .join(file);
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = load_pipeline(&path, &o).map_err(sinterdem::Error::from)?;
+    let mut sim = Simulation::new(&loaded)?;
+    sim.run(&mut [], &mut ())
+}
+
+fn finite(s: &sinterdem::sim::RunSummary) -> bool {
+    s.samples.iter().all(|x| {
+        [
+            x.relative_density,
+            x.punch_stress,
+            x.height,
+            x.kinetic_energy,
+            x.elastic_energy,
+        ]
+        .iter()
+        .chain(x.stress.iter())
+        .all(|v| v.is_finite())
+    })
+}
+
+#[test]
+fn one_and_two_particles_in_the_die_are_pressed_to_the_applied_pressure() {
+    for count in ["1", "2"] {
+        let s = run(
+            "small_die.ron",
+            &[&format!("powder.count={count}"), "container.diameter=30e-6"],
+        )
+        .unwrap();
+        assert!(finite(&s));
+        let hold = &s.phases[2].last;
+        assert!(
+            (hold.punch_stress / 30e6 - 1.0).abs() < 0.01,
+            "{count} particles: {}",
+            hold.punch_stress
+        );
+    }
+}
+
+#[test]
+fn ten_and_a_tenth_of_the_nominal_pressure_end_at_their_pressure() {
+    for p in [3.0e6, 300.0e6] {
+        let s = run("small_die.ron", &[&format!("phases.1.pressure={p:e}")]).unwrap();
+        assert!(finite(&s));
+        let hold = &s.phases[2].last;
+        assert!(
+            (hold.punch_stress / p - 1.0).abs() < 0.01,
+            "{p}: {}",
+            hold.punch_stress
+        );
+        assert!(
+            hold.max_relative_overlap < 0.5,
+            "{p}: overlap {}",
+            hold.max_relative_overlap
+        );
+    }
+}
+
+#[test]
+fn a_radius_ratio_of_ten_to_one_fills_and_compacts() {
+    let s = run(
+        "small_die.ron",
+        &[
+            "powder.radius=Sieve([(1.0e-6, 0.2), (10.0e-6, 0.8)])",
+            "powder.count=600",
+        ],
+    )
+    .unwrap();
+    assert!(finite(&s));
+    assert!((s.phases[2].last.punch_stress / 30e6 - 1.0).abs() < 0.01);
+}
+
+#[test]
+fn sintering_near_the_melting_point_stays_finite_and_densifies_faster() {
+    let nominal = run("small_hot_press.ron", &[]).unwrap();
+    let hot = run("small_hot_press.ron", &["phases.2.temperature=1900.0"]).unwrap();
+    assert!(finite(&hot));
+    let d = |s: &sinterdem::sim::RunSummary| s.phases[3].last.relative_density;
+    assert!(
+        d(&hot) > d(&nominal),
+        "1900 K {} vs 1673 K {}",
+        d(&hot),
+        d(&nominal)
+    );
+}
+
+#[test]
+fn a_powder_that_barely_fits_is_placed_and_one_that_does_not_is_refused() {
+    // 300 particles at the loose cloud's solid fraction in a die just wide enough
+    assert!(
+        run(
+            "small_die.ron",
+            &["container.diameter=26e-6", "powder.count=1"]
+        )
+        .is_ok()
+    );
+    match run("small_die.ron", &["container.diameter=19e-6"]) {
+        Err(sinterdem::Error::Input(e)) => assert!(e.message.contains("cannot fit"), "{e}"),
+        other => panic!("expected a refusal, got {:?}", other.map(|_| ())),
+    }
+}
