@@ -33,6 +33,15 @@ pub struct KernelTiming {
     pub contacts: usize,
     /// Verlet-list builds during the timed steps.
     pub rebuilds: u64,
+    /// Peak resident memory of the process per particle, bytes (Linux `VmHWM`), if known.
+    pub bytes_per_particle: Option<f64>,
+}
+
+/// Peak resident memory of this process, bytes (Linux `VmHWM`).
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
 }
 
 /// Time `steps` steps of the first phase after `warm` untimed ones.
@@ -72,6 +81,7 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         ns_per_particle_step: seconds * 1e9 / (n as f64 * steps as f64),
         contacts,
         rebuilds,
+        bytes_per_particle: peak_memory().map(|m| m as f64 / n as f64),
     })
 }
 

@@ -198,14 +198,16 @@ fn command(cli: Cli) -> ExitCode {
                     drop(sim);
                     let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
                     println!(
-                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step (single thread), {} contacts, {} Verlet rebuilds",
+                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step (single thread), {} contacts, {} Verlet rebuilds, peak memory {} bytes per particle",
                         loaded.pipeline.name,
                         t.particles,
                         t.steps,
                         t.seconds,
                         t.ns_per_particle_step,
                         t.contacts,
-                        t.rebuilds
+                        t.rebuilds,
+                        t.bytes_per_particle
+                            .map_or("?".to_string(), |b| format!("{b:.0}"))
                     );
                 }
                 Some(v) => {

@@ -1,0 +1,103 @@
+//! Micro-benchmarks (criterion): each contact law's force kernel and the neighbour search.
+//! Run with `cargo bench --bench kernels`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use sinterdem::config::{Diffusion, Material};
+use sinterdem::contact::kelvin_voigt::KelvinVoigt;
+use sinterdem::contact::sintering::Sintering;
+use sinterdem::contact::{ContactLaw, ContactState, LawContext, PairGeometry};
+use sinterdem::math::Vec3;
+use sinterdem::neighbour::{ContactList, VerletList};
+use std::hint::black_box;
+
+fn material() -> Material {
+    Material {
+        name: "NiAl".into(),
+        density: 5910.0,
+        contact_stiffness: 1.0e5,
+        damping_ratio: 0.1,
+        surface_energy: 1.57,
+        dihedral_angle: 129.0,
+        atomic_volume: 1.2e-29,
+        boundary_diffusion: Diffusion::Arrhenius {
+            value: 1.85e-20,
+            at: 1673.15,
+            activation_energy: 3.0e5,
+        },
+        sintering_onset: 1000.0,
+        min_neck_radius: 0.01,
+    }
+}
+
+fn geometries() -> Vec<PairGeometry> {
+    (0..1024)
+        .map(|k| PairGeometry {
+            overlap: 1e-8 * (1.0 + (k % 97) as f64),
+            approach_rate: 1e-7 * ((k % 13) as f64 - 6.0),
+            r_star: 4e-6,
+            r_min: 7e-6,
+            sqrt_reduced_mass: 3.0,
+            dt: 1e-3,
+        })
+        .collect()
+}
+
+fn law<L: ContactLaw>(c: &mut Criterion, name: &str) {
+    let m = material();
+    let l = L::new(&LawContext {
+        material: &m,
+        temperature: 1673.15,
+    });
+    let g = geometries();
+    let mut states = vec![
+        ContactState {
+            touching: true,
+            ..Default::default()
+        };
+        g.len()
+    ];
+    c.bench_function(&format!("{name}: 1024 contacts"), |b| {
+        b.iter(|| {
+            let mut sum = 0.0;
+            for (gk, s) in g.iter().zip(states.iter_mut()) {
+                sum += l.normal_force::<true>(black_box(gk), s);
+            }
+            black_box(sum)
+        })
+    });
+}
+
+fn kernels(c: &mut Criterion) {
+    law::<KelvinVoigt>(c, "kelvin_voigt");
+    law::<Sintering>(c, "sintering");
+    // neighbour search on the benchmark packing
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/bench/data/dense_1751.csv"
+    ))
+    .unwrap();
+    let side: f64 = text
+        .lines()
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .nth(4)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new("dense.csv")).unwrap();
+    let x: Vec<Vec3> = p.iter().map(|q| q.position).collect();
+    let r: Vec<f64> = p.iter().map(|q| q.radius).collect();
+    let m: Vec<f64> = r.iter().map(|r| 5910.0 * 4.19 * r * r * r).collect();
+    let mut list = ContactList::default();
+    c.bench_function("verlet rebuild: 1751 particles, periodic", |b| {
+        b.iter(|| {
+            let mut v = VerletList::new(2.8e-6);
+            v.rebuild(black_box(&x), &r, &m, Some(Vec3::repeat(side)), &mut list);
+            black_box(list.pairs.len())
+        })
+    });
+}
+
+criterion_group!(benches, kernels);
+criterion_main!(benches);
