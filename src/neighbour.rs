@@ -115,6 +115,7 @@ pub struct VerletList {
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
+    cell_fill: Vec<u32>,
 }
 
 impl VerletList {
@@ -128,6 +129,7 @@ impl VerletList {
             cell_start: Vec::new(),
             cell_items: Vec::new(),
             cell_of: Vec::new(),
+            cell_fill: Vec::new(),
         }
     }
 
@@ -224,10 +226,11 @@ impl VerletList {
         }
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
-        let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+        self.cell_fill.clear();
+        self.cell_fill.extend_from_slice(&self.cell_start[..ncell]);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            self.cell_items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+            self.cell_items[self.cell_fill[c as usize] as usize] = i as u32;
+            self.cell_fill[c as usize] += 1;
         }
         // neighbour cell offsets along each axis, without duplicates when an axis is short
         let offsets = |k: usize, c: usize| -> ([usize; 3], usize) {

@@ -193,17 +193,18 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
     );
     let _ = writeln!(
         s,
-        "{:<11} {:>12} {:>12} {:>9} {:>10} {:>12}",
-        "phase", "dt [s]", "critical [s]", "S", "duration", "steps"
+        "{:<11} {:>12} {:>12} {:>12} {:>9} {:>10} {:>12}",
+        "phase", "dt [s]", "critical [s]", "stable [s]", "S", "duration", "steps"
     );
     let mut total_steps = 0u64;
     for plan in &sim.plans {
         let _ = writeln!(
             s,
-            "{:<11} {:>12.4e} {:>12.4e} {:>9.1e} {:>10} {:>12}{}",
+            "{:<11} {:>12.4e} {:>12.4e} {:>12.4e} {:>9.1e} {:>10} {:>12}{}",
             plan.name,
             plan.dt,
             plan.critical_dt,
+            plan.stable_dt,
             plan.mass_scaling,
             duration(plan.duration),
             plan.steps,

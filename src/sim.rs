@@ -35,8 +35,10 @@ pub struct PhasePlan {
     pub name: &'static str,
     /// Time step, s.
     pub dt: f64,
-    /// Critical time step, s.
+    /// Critical time step of a pair, s.
     pub critical_dt: f64,
+    /// Stable limit for any packing, s (a `Fixed` step above it is refused).
+    pub stable_dt: f64,
     /// Mass scaling.
     pub mass_scaling: f64,
     /// Steps (for filling: the budget).
@@ -307,6 +309,7 @@ impl Simulation {
                 name: ph.name(),
                 dt,
                 critical_dt: critical,
+                stable_dt: crate::process::stable_time_step(m_min, &p.material, integ.mass_scaling),
                 mass_scaling: integ.mass_scaling,
                 steps,
                 duration,
