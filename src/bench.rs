@@ -231,8 +231,13 @@ pub fn write(
     for r in results {
         let _ = writeln!(
             text,
-            "{path},{},{},{},{},{},{}",
-            r.value, r.seconds, r.particle_steps, r.density_error, r.axial_error, r.radial_error
+            "{path},\"{}\",{},{},{},{},{}",
+            r.value.replace('"', "\"\""),
+            r.seconds,
+            r.particle_steps,
+            r.density_error,
+            r.axial_error,
+            r.radial_error
         );
     }
     let csv = dir.join(format!("{name}_bench.csv"));
@@ -285,4 +290,37 @@ pub fn write(
         }
     }
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(time: f64, density: f64, axial: f64, pressure: f64) -> Sample {
+        let mut s = Sample {
+            time,
+            phase: "compaction",
+            relative_density: density,
+            pressure,
+            ..Default::default()
+        };
+        s.stress[(2, 2)] = axial;
+        s
+    }
+
+    #[test]
+    fn errors_compare_the_samples_both_runs_record() {
+        let reference: Vec<Sample> = (0..5).map(|k| sample(k as f64, 0.6, -1e6, 1e6)).collect();
+        assert_eq!(errors(&reference, &reference), (0.0, 0.0, 0.0));
+        // every other sample of a run whose density is 0.01 higher and axial stress 2 % off
+        let other: Vec<Sample> = (0..5)
+            .step_by(2)
+            .map(|k| sample(k as f64, 0.61, -1.02e6, 1e6))
+            .collect();
+        let (d, a, r) = errors(&other, &reference);
+        assert!(
+            (d - 0.01).abs() < 1e-12 && (a - 0.02).abs() < 1e-12 && r == 0.0,
+            "{d} {a} {r}"
+        );
+    }
 }

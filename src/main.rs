@@ -50,7 +50,8 @@ enum Command {
     Bench {
         /// Pipeline file (RON; no FILE: the embedded NiAl pipeline).
         file: Option<PathBuf>,
-        /// PATH=V1,V2,…: run one variant per value and compare each with the most accurate.
+        /// PATH=V1,V2,… (or V1;V2;… when values hold commas): one variant per value, each
+        /// compared with the most accurate.
         #[arg(long)]
         vary: Option<String>,
         /// Timed steps of the kernel benchmark (default: the first phase's steps).
@@ -220,8 +221,11 @@ fn command(cli: Cli) -> ExitCode {
                             "expected PATH=V1,V2,…".into(),
                         )
                     })?;
+                    // values are split at `;` when there is one (so a value may hold commas, as an
+                    // `Integrator(…)` does), else at `,`
+                    let sep = if values.contains(';') { ';' } else { ',' };
                     let values: Vec<String> = values
-                        .split(',')
+                        .split(sep)
                         .map(|s| s.trim().to_string())
                         .filter(|s| !s.is_empty())
                         .collect();
