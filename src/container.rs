@@ -110,8 +110,20 @@ impl PunchServo {
 
     /// Servo time constant τ for a die of cross-section `area` and height `h`, s.
     pub fn time_constant(inp: &ServoInput, h: f64) -> f64 {
-        let m_dense = Self::modulus(6.0, 0.6, inp.stiffness, inp.mean_radius);
-        let c = (m_dense / (0.6 * inp.density * inp.mass_scaling)).sqrt();
+        Self::axial_period(
+            inp.stiffness,
+            inp.mean_radius,
+            inp.density,
+            inp.mass_scaling,
+            h,
+        )
+    }
+
+    /// Period `4H/c` of the lowest axial mode of a dense specimen of height `h` (m): contact
+    /// stiffness `k` (N/m), mean radius `r` (m), density `rho` (kg/m³), mass scaling `s`.
+    pub fn axial_period(k: f64, r: f64, rho: f64, s: f64, h: f64) -> f64 {
+        let m_dense = Self::modulus(6.0, 0.6, k, r);
+        let c = (m_dense / (0.6 * rho * s)).sqrt();
         4.0 * h / c
     }
 

@@ -242,7 +242,8 @@ pub fn die_wall_contacts(
     let k = law.stiffness;
     for i in 0..bodies.x.len() {
         let (x, v, r) = (&bodies.x[i], &bodies.v[i], bodies.r[i]);
-        let c = law.damping(bodies.m[i] * mass_scaling);
+        // the dashpot (a square root) only for particles that touch a wall
+        let c = || law.damping(bodies.m[i] * mass_scaling);
         // cylinder: outward normal (x, y)/ρ
         let rho2 = x.x * x.x + x.y * x.y;
         let reach = die.radius - r;
@@ -254,12 +255,12 @@ pub fn die_wall_contacts(
                 Vec3::x()
             };
             let u = rho + r - die.radius;
-            let f = (k * u + c * v.dot(&n)).max(0.0);
+            let f = (k * u + c() * v.dot(&n)).max(0.0);
             visit(i, WallKind::Die, n * (r - 0.5 * u), -n * f);
         }
         if x.z < r {
             let u = r - x.z;
-            let f = (k * u - c * v.z).max(0.0);
+            let f = (k * u - c() * v.z).max(0.0);
             visit(
                 i,
                 WallKind::Bottom,
@@ -269,7 +270,7 @@ pub fn die_wall_contacts(
         }
         if x.z + r > die.top {
             let u = x.z + r - die.top;
-            let f = (k * u + c * (v.z - die.top_velocity)).max(0.0);
+            let f = (k * u + c() * (v.z - die.top_velocity)).max(0.0);
             visit(
                 i,
                 WallKind::Top,

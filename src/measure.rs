@@ -3,7 +3,7 @@
 
 use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::forces::{DieGeometry, SolverBodies, die_wall_contacts};
-use crate::math::{Mat3, Vec3, principal_values};
+use crate::math::{Mat3, Vec3};
 use crate::neighbour::{ContactList, Space};
 use bevy_ecs::prelude::*;
 
@@ -292,21 +292,4 @@ pub fn kinetic_energy_at(bodies: &SolverBodies, mass_scaling: f64, dt: f64) -> f
         e += inertia * vn.norm_squared();
     }
     0.5 * e
-}
-
-/// Principal stresses of a sample's tensor.
-pub fn principal(stress: &Mat3) -> [f64; 3] {
-    principal_values(stress)
-}
-
-/// Centre of mass, m.
-pub fn centre(bodies: &SolverBodies) -> Vec3 {
-    let m: f64 = bodies.m.iter().sum();
-    bodies
-        .x
-        .iter()
-        .zip(&bodies.m)
-        .map(|(x, m)| x * *m)
-        .sum::<Vec3>()
-        / m
 }

@@ -8,7 +8,7 @@ use crate::error::{Error, InputError, RunError, locate_field};
 use crate::forces::{DieGeometry, SolverBodies};
 use crate::math::Vec3;
 use crate::measure::{Sample, kinetic_energy, sphere_volume};
-use crate::neighbour::{ContactList, PeriodicSpace, VerletList};
+use crate::neighbour::{PeriodicSpace, VerletList};
 use crate::phases::filling::FillingState;
 use crate::phases::{PhasePlugins, ProcessPhase};
 use crate::powder::{ParticleInit, Region, random_loose_cloud, rng, sample_radii};
@@ -333,8 +333,6 @@ impl Simulation {
             mean_radius,
             fields: (p.record.layers, p.record.rings),
         });
-        app.insert_resource(ContactList::default());
-        app.insert_resource(SolverBodies::default());
         let world = app.world_mut();
         for (k, q) in particles.iter().enumerate() {
             world.spawn((
@@ -755,22 +753,15 @@ impl Simulation {
             return 0.0;
         };
         let info = world.resource::<SpecimenInfo>();
-        let process = world.resource::<Process>();
         let m = &world.resource::<MaterialRes>().0;
-        let inp = crate::container::ServoInput {
-            contact_force: 0.0,
-            punch_contacts: 0,
-            pressure: 0.0,
-            pressure_rate: 0.0,
-            coordination: 6.0,
-            solid_volume: info.solid_volume,
-            mean_radius: info.mean_radius,
-            stiffness: m.contact_stiffness,
-            density: m.density,
-            mass_scaling: process.mass_scaling,
-            dt: process.dt,
-        };
-        PunchServo::time_constant(&inp, d.geometry.top)
+        let s = world.resource::<Process>().mass_scaling;
+        PunchServo::axial_period(
+            m.contact_stiffness,
+            info.mean_radius,
+            m.density,
+            s,
+            d.geometry.top,
+        )
     }
 
     fn run_filling(
@@ -843,17 +834,23 @@ impl Simulation {
 /// Median kinetic / elastic energy ratio of the loaded samples (bursts of rearrangement in a
 /// frictionless packing are dynamic by nature; a quasi-static run keeps the typical ratio small).
 fn median_energy_ratio(energies: &[(f64, f64)]) -> f64 {
-    let e_max = energies.iter().map(|e| e.1).fold(0.0, f64::max);
-    let mut r: Vec<f64> = energies
-        .iter()
-        .filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0)
-        .map(|e| e.0 / e.1)
-        .collect();
+    let mut r = loaded_energy_ratios(energies);
     if r.is_empty() {
         return 0.0;
     }
     r.sort_by(|a, b| a.total_cmp(b));
     r[r.len() / 2]
+}
+
+/// Kinetic / elastic energy of the samples whose elastic energy is at least 1 % of the
+/// phase's largest (the ratio means nothing in an unloaded packing).
+fn loaded_energy_ratios(energies: &[(f64, f64)]) -> Vec<f64> {
+    let e_max = energies.iter().map(|e| e.1).fold(0.0, f64::max);
+    energies
+        .iter()
+        .filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0)
+        .map(|e| e.0 / e.1)
+        .collect()
 }
 
 /// Number generated and file powders in a spatial order (cells of two largest diameters,
@@ -883,10 +880,7 @@ fn spatial_order(particles: &mut [ParticleInit]) {
 /// Largest kinetic / elastic energy ratio among samples whose elastic energy is at least 1 % of
 /// the phase's largest (the ratio means nothing in an unloaded packing).
 fn energy_ratio(energies: &[(f64, f64)]) -> f64 {
-    let e_max = energies.iter().map(|e| e.1).fold(0.0, f64::max);
-    energies
-        .iter()
-        .filter(|e| e.1 > 0.01 * e_max && e.1 > 0.0)
-        .map(|e| e.0 / e.1)
+    loaded_energy_ratios(energies)
+        .into_iter()
         .fold(0.0, f64::max)
 }

@@ -6,10 +6,8 @@ use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
 use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
-use crate::math::{Mat3, Vec3};
-use crate::measure::{
-    FieldGeometry, Sample, fields, kinetic_energy_at, principal, sphere_volume, stresses,
-};
+use crate::math::{Mat3, Vec3, principal_values};
+use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_volume, stresses};
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, VerletList};
 use crate::process::{Process, StepMode};
 use bevy_app::prelude::*;
@@ -427,7 +425,7 @@ fn measure(
         relative_density: info.solid_volume / volume,
         stress,
         stress_by_particles: res.particle_sum / volume,
-        principal_stress: principal(&stress),
+        principal_stress: principal_values(&stress),
         coordination: 2.0 * tally.pairs.contacts as f64 / n,
         contacts: tally.pairs.contacts,
         kinetic_energy: kinetic_energy_at(&bodies, s, process.dt),

@@ -8,10 +8,6 @@ pub fn um(m: f64) -> String {
 pub fn mpa(pa: f64) -> String {
     format!("{:.3} MPa", pa * 1e-6)
 }
-/// Kelvin as degrees Celsius.
-pub fn celsius(k: f64) -> String {
-    format!("{:.1} °C", k - 273.15)
-}
 /// Seconds as a short duration.
 pub fn duration(s: f64) -> String {
     if s >= 120.0 {

@@ -120,9 +120,8 @@ fn same_pipeline_and_seed_give_an_identical_state() {
 fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
     let loaded = load("small_hot_press.ron");
     let mut sim = Simulation::new(&loaded).unwrap();
-    // below the onset no contact uses the sintering law
+    // the run starts below the sintering onset (the law choice itself is checked below)
     let mut below = 0;
-    sim.begin_phase(0);
     let summary = sim.run(&mut [], &mut ()).unwrap();
     for s in &summary.samples {
         if s.temperature < loaded.pipeline.material.sintering_onset {
@@ -154,7 +153,6 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
         sintered > green + 0.02,
         "green {green}, sintered {sintered}"
     );
-    let _ = sim.app.world().resource::<ContactList>();
 }
 
 #[test]

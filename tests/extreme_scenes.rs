@@ -96,11 +96,15 @@ fn sintering_near_the_melting_point_stays_finite_and_densifies_faster() {
 
 #[test]
 fn a_powder_that_barely_fits_is_placed_and_one_that_does_not_is_refused() {
-    // 300 particles at the loose cloud's solid fraction in a die just wide enough
+    // one 10 µm sphere in a die 1 % wider than it
     assert!(
         run(
             "small_die.ron",
-            &["container.diameter=26e-6", "powder.count=1"]
+            &[
+                "container.diameter=20.2e-6",
+                "powder.count=1",
+                "powder.radius=Constant(10.0e-6)"
+            ]
         )
         .is_ok()
     );

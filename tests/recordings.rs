@@ -6,28 +6,15 @@
 //! `SINTERDEM_BLESS=1 cargo test --release --test recordings` and say so in its commit.
 #![cfg(feature = "mcap")]
 
-use sinterdem::config::load_pipeline;
-use sinterdem::run::{RunOptions, run_pipeline};
-use std::path::{Path, PathBuf};
+mod common;
+use std::path::Path;
 
-fn run_small_die(tag: &str) -> PathBuf {
-    let out = std::env::temp_dir().join(format!("sinterdem-rec-{}-{tag}", std::process::id()));
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
-    let loaded = load_pipeline(
-        &path,
-        &["record.mcap=true".into(), "record.rerun=false".into()],
+fn run_small_die(tag: &str) -> std::path::PathBuf {
+    common::run_into(
+        &format!("rec-{tag}"),
+        "small_die.ron",
+        &["record.mcap=true", "record.rerun=false"],
     )
-    .unwrap();
-    run_pipeline(
-        &loaded,
-        &RunOptions {
-            out_dir: out.clone(),
-            quiet: true,
-        },
-        &mut (),
-    )
-    .unwrap();
-    out
 }
 
 fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {

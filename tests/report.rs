@@ -1,26 +1,10 @@
 //! Results people can look at: plots (PNG and SVG) and the run report beside the recordings.
 #![cfg(feature = "plots")]
 
-use sinterdem::config::load_pipeline;
-use sinterdem::run::{RunOptions, run_pipeline};
-use std::path::Path;
+mod common;
 
 fn run(tag: &str, overrides: &[&str]) -> std::path::PathBuf {
-    let out = std::env::temp_dir().join(format!("sinterdem-report-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let loaded = load_pipeline(&path, &o).unwrap();
-    run_pipeline(
-        &loaded,
-        &RunOptions {
-            out_dir: out.clone(),
-            quiet: true,
-        },
-        &mut (),
-    )
-    .unwrap();
-    out
+    common::run_into(&format!("report-{tag}"), "small_die.ron", overrides)
 }
 
 #[test]

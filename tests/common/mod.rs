@@ -32,3 +32,21 @@ pub fn material(zeta: f64) -> String {
          sintering_onset: 1000.0, min_neck_radius: 0.01)"
     )
 }
+
+/// Run `tests/pipelines/FILE` with `overrides` through the command's own path (recorders,
+/// plots, report) into a fresh scratch directory named after `tag`; returns the directory.
+pub fn run_into(tag: &str, file: &str, overrides: &[&str]) -> std::path::PathBuf {
+    let out = std::env::temp_dir().join(format!("sinterdem-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/pipelines")
+        .join(file);
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = sinterdem::config::load_pipeline(&path, &o).unwrap_or_else(|e| panic!("{e}"));
+    let opts = sinterdem::run::RunOptions {
+        out_dir: out.clone(),
+        quiet: true,
+    };
+    sinterdem::run::run_pipeline(&loaded, &opts, &mut ()).unwrap_or_else(|e| panic!("{e}"));
+    out
+}
