@@ -251,6 +251,12 @@ pub enum Phase {
         /// Final temperature, K.
         #[serde(default)]
         temperature: Option<f64>,
+        /// Deposition gravity of a `Pour` (its magnitude is chosen automatically, see
+        /// `phases::filling`). `false` is refused for a pour — without gravity the loose cloud
+        /// never settles — and changes nothing for `Contract`, which never uses gravity.
+        /// Default true.
+        #[serde(default = "default_true")]
+        gravity: bool,
     },
     /// Cold compaction by the top punch.
     Compaction(PhaseSpec),
@@ -326,6 +332,26 @@ pub struct Record {
     /// Number of rings across the die radius for the stress fields. Default 4.
     #[serde(default = "default_rings")]
     pub rings: usize,
+    /// How often the full state is saved to `NAME.checkpoint` for `sinterdem run --resume`:
+    /// `Steps(n)` every n steps, `Minutes(m)` every m minutes of wall-clock time, `None` only
+    /// on interrupt. A checkpoint is always written when SIGINT or SIGTERM stops a run.
+    /// Default `Minutes(10.0)`.
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint_every: Option<Cadence>,
+}
+
+/// How often a checkpoint is written.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Cadence {
+    /// Every n steps (counted over all phases, filling included).
+    Steps(u64),
+    /// Every m minutes of wall-clock time.
+    Minutes(f64),
+}
+
+fn default_checkpoint() -> Option<Cadence> {
+    Some(Cadence::Minutes(10.0))
 }
 
 fn default_every() -> f64 {
@@ -355,6 +381,7 @@ impl Default for Record {
             plots: true,
             layers: default_layers(),
             rings: default_rings(),
+            checkpoint_every: default_checkpoint(),
         }
     }
 }
@@ -602,6 +629,16 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
         Container::Open => {}
     }
     validate_integrator(&p.integrator, "integrator", &err)?;
+    match p.record.checkpoint_every {
+        Some(Cadence::Steps(0)) => {
+            return Err(err(
+                "record.checkpoint_every",
+                "Steps(n) needs n ≥ 1 (use None to write checkpoints only on interrupt)".into(),
+            ));
+        }
+        Some(Cadence::Minutes(m)) => positive("record.checkpoint_every", m)?,
+        _ => {}
+    }
     if p.phases.is_empty() {
         return Err(err("phases", "needs at least one phase".into()));
     }
@@ -611,7 +648,18 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
             validate_integrator(&i, &format!("{base}.integrator"), &err)?;
         }
         match ph {
-            Phase::Filling { method, .. } => {
+            Phase::Filling {
+                method, gravity, ..
+            } => {
+                if matches!(method, FillMethod::Pour) && !gravity {
+                    return Err(err(
+                        &format!("{base}.gravity"),
+                        "a pour without gravity never settles: the particles would stay where \
+                         the loose cloud put them; use method: Contract(target_density: …) to \
+                         fill without gravity"
+                            .into(),
+                    ));
+                }
                 if k != 0 {
                     return Err(err(&base, "Filling must be the first phase".into()));
                 }

@@ -7,7 +7,7 @@ use crate::neighbour::PeriodicSpace;
 use bevy_ecs::prelude::*;
 
 /// What holds the particles (a resource).
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub enum Walls {
     /// Rigid frictionless cylindrical die along z, bottom punch at z = 0, top punch moving.
     Die(DieState),
@@ -33,7 +33,7 @@ impl Walls {
 }
 
 /// The die and its top punch.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DieState {
     /// Radius, top punch height and velocity.
     pub geometry: DieGeometry,
@@ -69,7 +69,7 @@ impl DieState {
 /// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active. The
 /// gain is also capped at `0.5/(n k_n Δt)`, `n` the particles touching the punch, so the servo
 /// is stable on its own whatever `K` (one or two particles in a die make `K` meaningless).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PunchServo {
     /// ∫ e dt, N s.
     pub integral: f64,

@@ -218,7 +218,7 @@ pub enum WallKind {
 }
 
 /// The die geometry a wall contact needs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct DieGeometry {
     /// Die radius, m.
     pub radius: f64,
@@ -282,7 +282,7 @@ pub fn die_wall_contacts(
 }
 
 /// Sums over the die wall contacts of one pass.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallTally {
     /// Force the particles exert on the top punch, upwards, N.
     pub top_force: f64,

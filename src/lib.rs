@@ -18,6 +18,7 @@
 //! Contact laws live in [`contact`], one file each, registered by name.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod components;
 pub mod config;
 pub mod contact;

@@ -39,6 +39,10 @@ enum Command {
         /// No progress bar and no summary table.
         #[arg(long, short)]
         quiet: bool,
+        /// Continue a run from a checkpoint (OUT/NAME.checkpoint, written every
+        /// record.checkpoint_every and on SIGINT/SIGTERM) of the same pipeline.
+        #[arg(long, value_name = "CHECKPOINT")]
+        resume: Option<PathBuf>,
     },
     /// Summarise a recording: phases, samples, final density, stresses.
     #[cfg(feature = "mcap")]
@@ -133,6 +137,7 @@ fn command(cli: Cli) -> ExitCode {
         out: PathBuf::from("recordings"),
         set: vec![],
         quiet: false,
+        resume: None,
     });
     let result: Result<(), Error> = match command {
         Command::Run {
@@ -140,6 +145,7 @@ fn command(cli: Cli) -> ExitCode {
             out,
             set,
             quiet,
+            resume,
         } => (|| {
             let loaded = load(&file, &set)?;
             let show = !quiet && std::io::stderr().is_terminal();
@@ -161,6 +167,7 @@ fn command(cli: Cli) -> ExitCode {
                 &RunOptions {
                     out_dir: out.clone(),
                     quiet,
+                    resume,
                 },
                 interrupt,
                 &mut progress,

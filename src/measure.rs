@@ -8,14 +8,18 @@ use crate::neighbour::{ContactList, Space};
 use bevy_ecs::prelude::*;
 
 /// One `/process` sample (SPEC §4), SI units, tension positive.
-#[derive(Resource, Debug, Clone, Default, PartialEq)]
+#[derive(Resource, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     /// Process time, s.
     pub time: f64,
     /// Step.
     pub step: u64,
     /// Lower-case phase name.
-    pub phase: &'static str,
+    #[serde(
+        serialize_with = "crate::checkpoint::static_name::serialize",
+        deserialize_with = "crate::checkpoint::static_name::deserialize"
+    )]
+    pub phase: crate::checkpoint::StaticName,
     /// Temperature, K.
     pub temperature: f64,
     /// Applied pressure, Pa.
@@ -49,7 +53,7 @@ pub struct Sample {
 }
 
 /// One cell of a stress field: a layer (slab along z) or a ring (equal-area annulus of the die).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FieldCell {
     /// Volume-weighted stress of the particles whose centres lie in the cell (eq. 24 over the
     /// cell): `(1/V_cell) Σ V_p σ_p`, Pa.
@@ -77,7 +81,7 @@ impl FieldCell {
 /// specimen cut into `layers` slabs of equal height along z and (in a die) `rings` annuli of
 /// equal area. A particle belongs to the cell holding its centre; since the cells tile the
 /// specimen, `Σ V_cell σ_cell = V σ̄` (eq. 24) exactly.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fields {
     /// Layers from the bottom up.
     pub layers: Vec<FieldCell>,

@@ -25,7 +25,7 @@ impl Space for FreeSpace {
 }
 
 /// Periodic box [0, l) with minimum-image distances.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct PeriodicSpace {
     /// Box size, m.
     pub size: Vec3,
@@ -82,7 +82,7 @@ impl Space for PeriodicSpace {
 }
 
 /// Candidate pairs with their contact history and last normal force.
-#[derive(Resource, Debug, Default, Clone)]
+#[derive(Resource, Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ContactList {
     /// Pairs `(i, j)`, `i < j`, sorted.
     pub pairs: Vec<(u32, u32)>,
@@ -97,12 +97,14 @@ pub struct ContactList {
     /// Number of particles the pairs were built for (every index is below it).
     pub built_for: usize,
     // scratch for rebuilds, kept to avoid re-allocation
+    #[serde(skip)]
     new_pairs: Vec<(u32, u32)>,
+    #[serde(skip)]
     new_state: Vec<ContactState>,
 }
 
 /// The Verlet list's bookkeeping.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct VerletList {
     /// Skin distance, m.
     pub skin: f64,
@@ -112,9 +114,13 @@ pub struct VerletList {
     pub builds: u64,
     /// Force a rebuild at the next check (after particles were moved by hand).
     pub dirty: bool,
+    #[serde(skip)]
     cell_start: Vec<u32>,
+    #[serde(skip)]
     cell_items: Vec<u32>,
+    #[serde(skip)]
     cell_of: Vec<u32>,
+    #[serde(skip)]
     cell_fill: Vec<u32>,
 }
 

@@ -6,7 +6,7 @@ use crate::contact::LawChoice;
 use bevy_ecs::prelude::*;
 
 /// Whether a pass of the step schedule advances the state or only evaluates it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum StepMode {
     /// Forces, integration, control: one time step.
     #[default]
@@ -16,12 +16,16 @@ pub enum StepMode {
 }
 
 /// The active phase's schedule of temperature and pressure.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ActivePhase {
     /// Index in the pipeline's `phases`.
     pub index: usize,
     /// Lower-case name.
-    pub name: &'static str,
+    #[serde(
+        serialize_with = "crate::checkpoint::static_name::serialize",
+        deserialize_with = "crate::checkpoint::static_name::deserialize"
+    )]
+    pub name: crate::checkpoint::StaticName,
     /// Process time at the phase's start, s.
     pub start_time: f64,
     /// Duration, s (0 for an evaluation; for filling, the settling budget).
@@ -35,7 +39,7 @@ pub struct ActivePhase {
 }
 
 /// Global state of the process (a resource).
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Process {
     /// Process time, s (the filling phase runs on its own clock and leaves it at 0).
     pub time: f64,

@@ -10,12 +10,19 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Options of `sinterdem run`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     /// Output directory (default `recordings/`).
     pub out_dir: PathBuf,
     /// No progress and no table.
     pub quiet: bool,
+    /// Continue from this checkpoint (`--resume`).
+    pub resume: Option<PathBuf>,
+}
+
+/// Where a pipeline's checkpoints are written.
+pub fn checkpoint_path(loaded: &LoadedPipeline, out_dir: &Path) -> PathBuf {
+    out_dir.join(format!("{}.checkpoint", loaded.pipeline.name))
 }
 
 /// Open the recorders the pipeline asks for, in `out_dir`.
@@ -100,11 +107,17 @@ pub fn run_pipeline_partial(
         Ok(s) => s,
         Err(e) => return (RunSummary::default(), Some(e)),
     };
+    if let Some(from) = &opts.resume {
+        if let Err(e) = crate::checkpoint::read(from).and_then(|ck| sim.restore(ck, from)) {
+            return (RunSummary::default(), Some(e.into()));
+        }
+    }
     let mut recorders = match open_recorders(loaded, &opts.out_dir) {
         Ok(r) => r,
         Err(e) => return (RunSummary::default(), Some(e)),
     };
     sim.interrupt = interrupt;
+    sim.checkpoint_path = Some(checkpoint_path(loaded, &opts.out_dir));
     let (summary, error) = match sim.run(&mut recorders, progress) {
         Ok(s) => (s, None),
         Err(e) => (sim.summary.clone(), Some(e)),

@@ -1,6 +1,8 @@
 //! The simulation: builds the ECS app from a pipeline and drives it through its phases.
 
+use crate::checkpoint::{self, Checkpoint, RunCursor};
 use crate::components::*;
+use crate::config::Cadence;
 use crate::config::{Container, FillMethod, LoadedPipeline, Phase, Pipeline, Powder};
 use crate::contact::LawChoice;
 use crate::container::{DieState, PunchServo, Walls, outside};
@@ -8,6 +10,7 @@ use crate::error::{Error, InputError, RunError, locate_field};
 use crate::forces::{DieGeometry, SolverBodies};
 use crate::math::Vec3;
 use crate::measure::{Sample, kinetic_energy, sphere_volume};
+use crate::neighbour::ContactList;
 use crate::neighbour::{PeriodicSpace, VerletList};
 use crate::phases::filling::FillingState;
 use crate::phases::{PhasePlugins, ProcessPhase};
@@ -19,6 +22,7 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_state::app::StatesPlugin;
 use bevy_state::prelude::*;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Verlet skin as a fraction of the smallest radius (3 µm for the benchmark's 7 µm spheres,
@@ -29,10 +33,14 @@ pub const SKIN: f64 = 0.4;
 pub const CLOUD_DENSITY: f64 = 0.30;
 
 /// The plan of one phase, resolved before the run.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct PhasePlan {
     /// Lower-case name.
-    pub name: &'static str,
+    #[serde(
+        serialize_with = "crate::checkpoint::static_name::serialize",
+        deserialize_with = "crate::checkpoint::static_name::deserialize"
+    )]
+    pub name: crate::checkpoint::StaticName,
     /// Time step, s.
     pub dt: f64,
     /// Critical time step of a pair, s.
@@ -48,10 +56,14 @@ pub struct PhasePlan {
 }
 
 /// Per-phase results for the summary table.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct PhaseSummary {
     /// Lower-case name.
-    pub name: &'static str,
+    #[serde(
+        serialize_with = "crate::checkpoint::static_name::serialize",
+        deserialize_with = "crate::checkpoint::static_name::deserialize"
+    )]
+    pub name: crate::checkpoint::StaticName,
     /// Process time spent, s (filling: its own clock).
     pub duration: f64,
     /// Steps taken.
@@ -71,7 +83,7 @@ pub struct PhaseSummary {
 }
 
 /// The result of a whole run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct RunSummary {
     /// One entry per phase.
     pub phases: Vec<PhaseSummary>,
@@ -101,8 +113,15 @@ pub struct Simulation {
     pub pipeline: Pipeline,
     /// Resolved phase plans.
     pub plans: Vec<PhasePlan>,
+    /// Where checkpoints go (`None`: none are written).
+    pub checkpoint_path: Option<PathBuf>,
     loaded: LoadedPipeline,
+    pending_cursor: Option<RunCursor>,
+    last_checkpoint: Instant,
 }
+
+/// Steps between two safe points (signal, checkpoint and energy-growth checks).
+pub const SAFE_POINT_EVERY: u64 = 32;
 
 impl Simulation {
     /// Build the world: particles, container, resources, schedules.
@@ -354,7 +373,10 @@ impl Simulation {
             summary: RunSummary::default(),
             pipeline: p,
             plans,
+            checkpoint_path: None,
             loaded: loaded.clone(),
+            pending_cursor: None,
+            last_checkpoint: Instant::now(),
         })
     }
 
@@ -617,7 +639,32 @@ impl Simulation {
         recorders: &mut [Box<dyn Recorder>],
         progress: &mut dyn Progress,
     ) -> Result<RunSummary, Error> {
-        self.summary = RunSummary::default();
+        let io = |e: std::io::Error| RunError {
+            message: format!("cannot write a recording: {e}"),
+        };
+        let resumed = self.pending_cursor.take();
+        let mut c = match &resumed {
+            Some(c) => {
+                // the recordings start with what was recorded before the checkpoint
+                for (j, &(t, step, first)) in c.phase_starts.iter().enumerate() {
+                    let last = c
+                        .phase_starts
+                        .get(j + 1)
+                        .map_or(self.summary.samples.len(), |n| n.2);
+                    for r in recorders.iter_mut() {
+                        r.phase_started(self.plans[j].name, t, step).map_err(io)?;
+                        for sample in &self.summary.samples[first..last] {
+                            r.process(sample).map_err(io)?;
+                        }
+                    }
+                }
+                c.clone()
+            }
+            None => {
+                self.summary = RunSummary::default();
+                RunCursor::default()
+            }
+        };
         let every = self.pipeline.record.every;
         let particles_every = self.pipeline.record.particles_every;
         let total_steps: u64 = self
@@ -626,55 +673,61 @@ impl Simulation {
             .filter(|p| p.name != "filling")
             .map(|p| p.steps)
             .sum();
-        let mut steps_done = 0u64;
-        let mut next_record = 0.0f64;
-        let mut next_particles = 0.0f64;
-        for k in 0..self.pipeline.phases.len() {
+        let first_phase = c.phase;
+        for k in first_phase..self.pipeline.phases.len() {
             let wall = Instant::now();
-            self.begin_phase(k);
             let plan = self.plans[k].clone();
-            let (t_start, step_start) = {
+            if !(resumed.is_some() && k == first_phase) {
+                self.begin_phase(k);
                 let p = self.app.world().resource::<Process>();
-                (p.time, p.step)
-            };
-            for r in recorders.iter_mut() {
-                r.phase_started(plan.name, t_start, step_start)
-                    .map_err(|e| RunError {
-                        message: format!("cannot write a recording: {e}"),
-                    })?;
+                c.phase = k;
+                c.step_in_phase = 0;
+                c.energies.clear();
+                c.last_recorded_step = u64::MAX;
+                c.warnings.clear();
+                c.wall_seconds = 0.0;
+                c.phase_start = (p.time, p.step);
+                c.phase_starts
+                    .push((p.time, p.step, self.summary.samples.len()));
+                for r in recorders.iter_mut() {
+                    r.phase_started(plan.name, p.time, p.step).map_err(io)?;
+                }
             }
-            let mut warnings = Vec::new();
-            let mut energies: Vec<(f64, f64)> = Vec::new();
-            let mut last_recorded_step = u64::MAX;
+            let (t_start, step_start) = c.phase_start;
             if plan.name == "filling" {
-                self.run_filling(&plan, &mut warnings, progress)?;
+                self.run_filling(&plan, &mut c, wall, progress)?;
             } else {
-                for s in 0..plan.steps {
+                while c.step_in_phase < plan.steps {
+                    let s = c.step_in_phase;
+                    if s % SAFE_POINT_EVERY == 0 {
+                        self.safe_point(&mut c, wall)?;
+                    }
                     let time = self.app.world().resource::<Process>().time;
-                    if time + 0.5 * plan.dt >= next_record {
+                    if time + 0.5 * plan.dt >= c.next_record {
                         let sample = self.evaluate();
                         self.health(Some(&sample))?;
-                        energies.push((sample.kinetic_energy, sample.elastic_energy));
-                        let particles = time + 0.5 * plan.dt >= next_particles;
+                        c.energies
+                            .push((sample.kinetic_energy, sample.elastic_energy));
+                        let particles = time + 0.5 * plan.dt >= c.next_particles;
                         if particles {
-                            while next_particles <= time + 0.5 * plan.dt {
-                                next_particles += particles_every;
+                            while c.next_particles <= time + 0.5 * plan.dt {
+                                c.next_particles += particles_every;
                             }
                         }
-                        last_recorded_step = sample.step;
+                        c.last_recorded_step = sample.step;
                         self.record(recorders, sample, particles)?;
-                        while next_record <= time + 0.5 * plan.dt {
-                            next_record += every;
+                        while c.next_record <= time + 0.5 * plan.dt {
+                            c.next_record += every;
                         }
                     }
                     self.advance_checked()?;
-                    steps_done += 1;
+                    c.steps_done += 1;
+                    c.step_in_phase += 1;
                     if s % 256 == 0 {
-                        self.check_interrupt()?;
                         progress.update(
                             plan.name,
                             self.app.world().resource::<Process>().time,
-                            steps_done,
+                            c.steps_done,
                             total_steps,
                         );
                     }
@@ -682,22 +735,25 @@ impl Simulation {
             }
             let sample = self.evaluate();
             self.health(Some(&sample))?;
-            if sample.step != last_recorded_step {
-                energies.push((sample.kinetic_energy, sample.elastic_energy));
+            if sample.step != c.last_recorded_step {
+                c.energies
+                    .push((sample.kinetic_energy, sample.elastic_energy));
                 let time = sample.time;
                 let particles =
-                    time + 0.5 * plan.dt >= next_particles || k + 1 == self.pipeline.phases.len();
+                    time + 0.5 * plan.dt >= c.next_particles || k + 1 == self.pipeline.phases.len();
                 if particles {
-                    while next_particles <= time + 0.5 * plan.dt {
-                        next_particles += particles_every;
+                    while c.next_particles <= time + 0.5 * plan.dt {
+                        c.next_particles += particles_every;
                     }
                 }
                 self.record(recorders, sample.clone(), particles)?;
-                while next_record <= time + 0.5 * plan.dt {
-                    next_record += every;
+                while c.next_record <= time + 0.5 * plan.dt {
+                    c.next_record += every;
                 }
             }
-            let max_ratio = energy_ratio(&energies);
+            let energies = &c.energies;
+            let mut warnings = std::mem::take(&mut c.warnings);
+            let max_ratio = energy_ratio(energies);
             let process = self.app.world().resource::<Process>().clone();
             let duration = if plan.name == "filling" {
                 process.filling_time
@@ -706,7 +762,7 @@ impl Simulation {
             };
             let period_ratio = self.column_period() / plan.duration.max(f64::MIN_POSITIVE);
             if plan.name != "filling" && plan.duration > 0.0 {
-                let typical = median_energy_ratio(&energies);
+                let typical = median_energy_ratio(energies);
                 if typical > 1e-2 {
                     warnings.push(format!(
                         "not quasi-static: the kinetic energy is typically {:.1e} of the elastic energy; lower the mass scaling",
@@ -732,7 +788,7 @@ impl Simulation {
                 last: sample,
                 max_energy_ratio: max_ratio,
                 period_ratio,
-                wall_seconds: wall.elapsed().as_secs_f64(),
+                wall_seconds: c.wall_seconds + wall.elapsed().as_secs_f64(),
                 warnings,
             };
             progress.phase_done(&ps);
@@ -744,6 +800,147 @@ impl Simulation {
             .set(ProcessPhase::Finished);
         world.run_schedule(StateTransition);
         Ok(self.summary.clone())
+    }
+
+    /// Between two steps: stop on a signal (writing a checkpoint), write a periodic checkpoint,
+    /// and watch for energy growth.
+    fn safe_point(&mut self, c: &mut RunCursor, phase_wall: Instant) -> Result<(), Error> {
+        if let Err(e) = self.check_interrupt() {
+            let Error::Interrupted { signal, message } = e else {
+                return Err(e);
+            };
+            let message = match self.write_checkpoint(c, phase_wall) {
+                Some(Ok(path)) => format!(
+                    "{message}; checkpoint written: continue with `sinterdem run {} --resume {}`",
+                    self.loaded.path.display(),
+                    path.display()
+                ),
+                Some(Err(w)) => format!("{message}; the checkpoint could not be written: {w}"),
+                None => message,
+            };
+            return Err(Error::Interrupted { signal, message });
+        }
+        let step = self.app.world().resource::<Process>().step;
+        let due = match self.pipeline.record.checkpoint_every {
+            Some(Cadence::Steps(n)) => step >= c.last_checkpoint_step + n,
+            Some(Cadence::Minutes(m)) => self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m,
+            None => false,
+        };
+        if due && step > 0 {
+            if let Some(Err(e)) = self.write_checkpoint(c, phase_wall) {
+                return Err(RunError {
+                    message: format!("cannot write the checkpoint: {e}"),
+                }
+                .into());
+            }
+        }
+        self.energy_check(c)?;
+        Ok(())
+    }
+
+    /// Write the current state to the checkpoint file, if there is one.
+    fn write_checkpoint(
+        &mut self,
+        c: &mut RunCursor,
+        phase_wall: Instant,
+    ) -> Option<std::io::Result<PathBuf>> {
+        let path = self.checkpoint_path.clone()?;
+        c.last_checkpoint_step = self.app.world().resource::<Process>().step;
+        let mut cursor = c.clone();
+        cursor.wall_seconds += phase_wall.elapsed().as_secs_f64();
+        let ck = self.capture(cursor);
+        self.last_checkpoint = Instant::now();
+        Some(checkpoint::write(&path, &ck).map(|_| path))
+    }
+
+    /// The full state between two steps, with the run loop's `cursor`.
+    pub fn capture(&mut self, cursor: RunCursor) -> Checkpoint {
+        let world = self.app.world_mut();
+        Checkpoint {
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            fingerprint: checkpoint::fingerprint(&self.pipeline),
+            seed: self.pipeline.seed,
+            particles: checkpoint::save_particles(world),
+            contacts: world.resource::<ContactList>().clone(),
+            verlet: world.resource::<VerletList>().clone(),
+            walls: world.resource::<Walls>().clone(),
+            process: world.resource::<Process>().clone(),
+            filling: world.get_resource::<FillingState>().cloned(),
+            state: *world.resource::<State<ProcessPhase>>().get(),
+            cursor,
+            summary: self.summary.clone(),
+        }
+    }
+
+    /// Replace the state by a checkpoint's; the next [`Simulation::run`] continues from it.
+    /// `source` names the checkpoint file in messages.
+    pub fn restore(&mut self, ck: Checkpoint, source: &Path) -> Result<(), InputError> {
+        let bad = |msg: String| InputError::new(source, 0, 0, "--resume", msg);
+        if ck.fingerprint != checkpoint::fingerprint(&self.pipeline) {
+            return Err(bad(format!(
+                "the checkpoint belongs to another pipeline than {} (only its `record` block may \
+                 change on resume)",
+                self.loaded.path.display()
+            )));
+        }
+        if ck.cursor.phase >= self.plans.len() {
+            return Err(bad("the checkpoint's phase is not in the pipeline".into()));
+        }
+        let world = self.app.world_mut();
+        checkpoint::load_particles(world, &ck.particles).map_err(bad)?;
+        world.insert_resource(ck.contacts);
+        world.insert_resource(ck.verlet);
+        world.insert_resource(ck.walls);
+        world.insert_resource(ck.process);
+        if let Some(f) = ck.filling {
+            world.insert_resource(f);
+        }
+        world.insert_resource(SolverBodies::default());
+        world
+            .resource_mut::<NextState<ProcessPhase>>()
+            .set(ck.state);
+        world.run_schedule(StateTransition);
+        self.summary = ck.summary;
+        self.pending_cursor = Some(ck.cursor);
+        Ok(())
+    }
+
+    /// Energy growth: stop when a particle's kinetic energy exceeds the elastic energy of an
+    /// overlap of half its radius, `½ m S v² > ½ k_n (r/2)²` (a quasi-static process never comes
+    /// near it), while growing fourfold or more since the last check.
+    fn energy_check(&mut self, c: &mut RunCursor) -> Result<(), RunError> {
+        let world = self.app.world();
+        let process = world.resource::<Process>();
+        let k = world.resource::<MaterialRes>().0.contact_stiffness;
+        let b = world.resource::<SolverBodies>();
+        let (mut worst, mut at) = (0.0f64, 0usize);
+        for (i, ((v, m), r)) in b.v.iter().zip(&b.m).zip(&b.r).enumerate() {
+            let ratio = m * process.mass_scaling * v.norm_squared() / (k * 0.25 * r * r);
+            if ratio > worst {
+                (worst, at) = (ratio, i);
+            }
+        }
+        let before = std::mem::replace(&mut c.fast_ratio, worst);
+        if worst > 1.0 && worst > 4.0 * before {
+            return Err(RunError {
+                message: format!(
+                    "numerical instability: energy growth at step {}, process time {:.6} s \
+                     (phase {}), particle {at}: its kinetic energy grew {}× since step {} to \
+                     {worst:.1} × the elastic energy of an overlap of half its radius; reduce the \
+                     time step (integrator.time_step: Auto(safety: …)) or increase the mass scaling",
+                    process.step,
+                    process.time,
+                    process.phase.as_ref().map_or("setup", |p| p.name),
+                    if before > 0.0 {
+                        format!("{:.0}", worst / before)
+                    } else {
+                        "∞".to_string()
+                    },
+                    process.step.saturating_sub(SAFE_POINT_EVERY),
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Period of the specimen's lowest axial mode (die), s; 0 elsewhere.
@@ -767,14 +964,19 @@ impl Simulation {
     fn run_filling(
         &mut self,
         plan: &PhasePlan,
-        warnings: &mut Vec<String>,
+        c: &mut RunCursor,
+        phase_wall: Instant,
         progress: &mut dyn Progress,
     ) -> Result<(), Error> {
         let mut settled = false;
-        for s in 0..plan.steps {
+        while c.step_in_phase < plan.steps {
+            let s = c.step_in_phase;
+            if s % SAFE_POINT_EVERY == 0 {
+                self.safe_point(c, phase_wall)?;
+            }
             self.advance_checked()?;
+            c.step_in_phase += 1;
             if s % 200 == 199 {
-                self.check_interrupt()?;
                 let world = self.app.world();
                 let fill = world.resource::<FillingState>();
                 let process = world.resource::<Process>();
@@ -808,7 +1010,8 @@ impl Simulation {
             }
         }
         if !settled {
-            warnings.push("the fill did not settle within its step budget".into());
+            c.warnings
+                .push("the fill did not settle within its step budget".into());
         }
         // settled packing: at rest, punch just touching (pour)
         let world = self.app.world_mut();

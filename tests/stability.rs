@@ -115,6 +115,7 @@ fn recordings_never_hold_a_non_finite_number() {
         &sinterdem::run::RunOptions {
             out_dir: out.clone(),
             quiet: true,
+            ..Default::default()
         },
         &mut (),
     )

@@ -33,7 +33,7 @@ pub mod sintering;
 use crate::config::Material;
 
 /// History of one contact, shared by all laws so a contact can change law without losing it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ContactState {
     /// Overlap at the previous committed step, m (for the Maxwell update).
     pub prev_overlap: f64,
@@ -95,7 +95,7 @@ pub trait LawVisitor {
 macro_rules! contact_laws {
     ($($variant:ident => $ty:ty),* $(,)?) => {
         /// The registered contact laws.
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
         pub enum LawChoice { $(#[doc = concat!("`", stringify!($ty), "`")] $variant),* }
 
         /// Names of the registered laws, as pipelines spell them.

@@ -25,7 +25,7 @@ use bevy_ecs::prelude::*;
 use bevy_state::prelude::*;
 
 /// Parameters of the running fill.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct FillingState {
     /// The method.
     pub method: FillMethod,

@@ -16,7 +16,9 @@ use bevy_app::prelude::*;
 use bevy_state::prelude::*;
 
 /// The phase the process is in.
-#[derive(States, Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(
+    States, Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum ProcessPhase {
     /// Before the first phase.
     #[default]

@@ -46,6 +46,7 @@ pub fn run_into(tag: &str, file: &str, overrides: &[&str]) -> std::path::PathBuf
     let opts = sinterdem::run::RunOptions {
         out_dir: out.clone(),
         quiet: true,
+        ..Default::default()
     };
     sinterdem::run::run_pipeline(&loaded, &opts, &mut ()).unwrap_or_else(|e| panic!("{e}"));
     out

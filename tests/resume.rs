@@ -1,0 +1,207 @@
+//! Checkpoint and resume: a run stopped anywhere and resumed from its checkpoint records exactly
+//! what the uninterrupted run records, bit for bit.
+
+use sinterdem::config::load_pipeline;
+use sinterdem::run::{RunOptions, run_pipeline, run_pipeline_partial};
+use sinterdem::sim::{Progress, RunSummary};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+fn pipeline(file: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/pipelines")
+        .join(file)
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let out = std::env::temp_dir().join(format!("sinterdem-resume-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    out
+}
+
+/// Raises SIGINT's flag once the run is `after` progress steps into phase `phase`.
+struct StopIn {
+    flag: Arc<AtomicUsize>,
+    phase: &'static str,
+    after: u64,
+    first: Option<u64>,
+}
+
+impl Progress for StopIn {
+    fn update(&mut self, phase: &str, _time: f64, done: u64, _total: u64) {
+        if phase == self.phase {
+            let first = *self.first.get_or_insert(done);
+            if done >= first + self.after {
+                self.flag.store(2, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+fn uninterrupted(file: &str, tag: &str) -> (RunSummary, PathBuf) {
+    let out = scratch(tag);
+    let loaded = load_pipeline(&pipeline(file), &[]).unwrap();
+    let opts = RunOptions {
+        out_dir: out.clone(),
+        quiet: true,
+        ..Default::default()
+    };
+    (run_pipeline(&loaded, &opts, &mut ()).unwrap(), out)
+}
+
+/// Stop `file` in `phase`, then resume it; returns the resumed summary and output directory.
+fn stopped_and_resumed(
+    file: &str,
+    phase: &'static str,
+    after: u64,
+    tag: &str,
+) -> (RunSummary, PathBuf) {
+    let loaded = load_pipeline(&pipeline(file), &[]).unwrap();
+    let first = scratch(&format!("{tag}-first"));
+    let flag = Arc::new(AtomicUsize::new(0));
+    let mut stop = StopIn {
+        flag: flag.clone(),
+        phase,
+        after,
+        first: None,
+    };
+    let opts = RunOptions {
+        out_dir: first.clone(),
+        quiet: true,
+        ..Default::default()
+    };
+    let (_, err) = run_pipeline_partial(&loaded, &opts, Some(flag), &mut stop);
+    let err = err.expect("the run was interrupted").to_string();
+    assert!(err.contains("interrupted by SIGINT"), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    let checkpoint = first.join(format!("{}.checkpoint", loaded.pipeline.name));
+    assert!(checkpoint.is_file(), "the interrupt wrote a checkpoint");
+    let second = scratch(&format!("{tag}-second"));
+    let opts = RunOptions {
+        out_dir: second.clone(),
+        quiet: true,
+        resume: Some(checkpoint),
+    };
+    (run_pipeline(&loaded, &opts, &mut ()).unwrap(), second)
+}
+
+fn assert_same_run(a: &RunSummary, b: &RunSummary) {
+    assert_eq!(a.samples.len(), b.samples.len());
+    for (x, y) in a.samples.iter().zip(&b.samples) {
+        // bitwise: every number of every sample
+        assert_eq!(
+            format!("{x:?}"),
+            format!("{y:?}"),
+            "sample at step {}",
+            x.step
+        );
+    }
+    let names = |s: &RunSummary| {
+        s.phases
+            .iter()
+            .map(|p| (p.name, p.steps))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names(a), names(b));
+}
+
+#[test]
+fn a_run_resumed_in_the_sintering_hold_records_the_same_process_bit_for_bit() {
+    let (full, full_out) = uninterrupted("small_hot_press.ron", "sinter-full");
+    let (resumed, out) = stopped_and_resumed("small_hot_press.ron", "sintering", 3000, "sinter");
+    assert_same_run(&full, &resumed);
+    let csv = |d: &Path| std::fs::read(d.join("small_hot_press.csv")).unwrap();
+    assert_eq!(
+        csv(&full_out),
+        csv(&out),
+        "the CSV recordings are identical"
+    );
+}
+
+#[test]
+fn a_run_resumed_during_the_fill_records_the_same_process_bit_for_bit() {
+    let (full, _) = uninterrupted("small_die.ron", "fill-full");
+    let (resumed, _) = stopped_and_resumed("small_die.ron", "filling", 4000, "fill");
+    assert_same_run(&full, &resumed);
+}
+
+#[test]
+fn a_periodic_checkpoint_resumes_to_the_same_end() {
+    let out = scratch("periodic");
+    let loaded = load_pipeline(
+        &pipeline("small_die.ron"),
+        &["record.checkpoint_every=Steps(5000)".to_string()],
+    )
+    .unwrap();
+    let opts = RunOptions {
+        out_dir: out.clone(),
+        quiet: true,
+        ..Default::default()
+    };
+    let full = run_pipeline(&loaded, &opts, &mut ()).unwrap();
+    let checkpoint = out.join("small_die.checkpoint");
+    let ck = sinterdem::checkpoint::read(&checkpoint).unwrap();
+    let total: u64 = full.phases.iter().map(|p| p.steps).sum();
+    assert!(
+        ck.process.step > total - 5000 - sinterdem::sim::SAFE_POINT_EVERY,
+        "the last checkpoint is recent: step {} of {total}",
+        ck.process.step
+    );
+    let again = scratch("periodic-again");
+    let opts = RunOptions {
+        out_dir: again,
+        quiet: true,
+        resume: Some(checkpoint),
+    };
+    assert_same_run(&full, &run_pipeline(&loaded, &opts, &mut ()).unwrap());
+}
+
+#[test]
+fn a_checkpoint_of_another_pipeline_is_refused() {
+    let out = scratch("other");
+    let loaded = load_pipeline(
+        &pipeline("small_die.ron"),
+        &["record.checkpoint_every=Steps(20000)".to_string()],
+    )
+    .unwrap();
+    let opts = RunOptions {
+        out_dir: out.clone(),
+        quiet: true,
+        ..Default::default()
+    };
+    run_pipeline(&loaded, &opts, &mut ()).unwrap();
+    let other = load_pipeline(&pipeline("small_die.ron"), &["seed=8".to_string()]).unwrap();
+    let opts = RunOptions {
+        out_dir: scratch("other-again"),
+        quiet: true,
+        resume: Some(out.join("small_die.checkpoint")),
+    };
+    let err = run_pipeline(&other, &opts, &mut ()).unwrap_err();
+    assert_eq!(err.exit_code(), 2);
+    assert!(err.to_string().contains("another pipeline"), "{err}");
+}
+
+#[test]
+fn a_file_that_is_not_a_checkpoint_is_refused_with_exit_code_2() {
+    let bogus = scratch("bogus");
+    std::fs::create_dir_all(&bogus).unwrap();
+    let file = bogus.join("x.checkpoint");
+    std::fs::write(&file, "Pipeline(name: \"no\")").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sinterdem"))
+        .args([
+            "run",
+            pipeline("small_die.ron").to_str().unwrap(),
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&bogus)
+        .arg("--resume")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not a sinterdem checkpoint"), "{stderr}");
+    assert!(stderr.contains("--resume"), "{stderr}");
+}
