@@ -924,19 +924,21 @@ impl Simulation {
         if worst > 1.0 && worst > 4.0 * before {
             return Err(RunError {
                 message: format!(
-                    "numerical instability: energy growth at step {}, process time {:.6} s \
-                     (phase {}), particle {at}: its kinetic energy grew {}× since step {} to \
-                     {worst:.1} × the elastic energy of an overlap of half its radius; reduce the \
-                     time step (integrator.time_step: Auto(safety: …)) or increase the mass scaling",
+                    "numerical instability: energy growth at step {}, process time {:.4e} s \
+                     (phase {}), particle {at}: its kinetic energy reached {worst:.1} × the \
+                     elastic energy of an overlap of half its radius{}; reduce the time step \
+                     (integrator.time_step: Auto(safety: …)) or increase the mass scaling",
                     process.step,
                     process.time,
                     process.phase.as_ref().map_or("setup", |p| p.name),
                     if before > 0.0 {
-                        format!("{:.0}", worst / before)
+                        format!(
+                            ", {:.0}× more than {SAFE_POINT_EVERY} steps before",
+                            worst / before
+                        )
                     } else {
-                        "∞".to_string()
+                        String::new()
                     },
-                    process.step.saturating_sub(SAFE_POINT_EVERY),
                 ),
             });
         }

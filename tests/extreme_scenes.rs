@@ -113,3 +113,42 @@ fn a_powder_that_barely_fits_is_placed_and_one_that_does_not_is_refused() {
         other => panic!("expected a refusal, got {:?}", other.map(|_| ())),
     }
 }
+
+#[test]
+fn a_pour_without_gravity_is_refused_and_a_contraction_without_gravity_fills() {
+    match run(
+        "small_die.ron",
+        &["phases.0=Filling(method: Pour, gravity: false)"],
+    ) {
+        Err(sinterdem::Error::Input(e)) => {
+            assert_eq!(e.field, "phases.0.gravity");
+            assert!(e.message.contains("never settles"), "{e}");
+        }
+        other => panic!("expected a refusal, got {:?}", other.map(|_| ())),
+    }
+    let s = run(
+        "small_die.ron",
+        &["phases.0=Filling(method: Contract(target_density: 0.5), gravity: false)"],
+    )
+    .unwrap();
+    assert!(finite(&s));
+    assert!(s.phases[0].last.relative_density > 0.49);
+}
+
+#[test]
+fn a_neck_radius_at_its_floor_stays_finite() {
+    // a_min → 0 makes the neck's viscosity η ∝ a⁴ vanish at first touch; the exact Maxwell
+    // update stays finite and the specimen still densifies
+    let s = run(
+        "small_hot_press.ron",
+        &[
+            "material.min_neck_radius=1e-6",
+            "record.csv=false",
+            "record.plots=false",
+        ],
+    )
+    .unwrap();
+    assert!(finite(&s));
+    let d = |k: usize| s.phases[k].last.relative_density;
+    assert!(d(3) > d(1), "sintering densifies: {} → {}", d(1), d(3));
+}

@@ -98,12 +98,54 @@ fn sigterm_closes_the_recordings_and_exits_143() {
 }
 
 #[test]
-fn sigint_exits_130() {
+fn sigint_exits_130_leaving_a_checkpoint_that_resumes_the_run() {
     let (child, out) = start("int");
     wait_for_sintering(&out);
     signal(&child, "-INT");
     let result = child.wait_with_output().unwrap();
-    assert_eq!(result.status.code(), Some(130));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("checkpoint written"), "{stderr}");
+    assert!(stderr.contains("--resume"), "{stderr}");
+    let checkpoint = out.join("small_hot_press.checkpoint");
+    assert!(checkpoint.is_file());
+    let rows = |dir: &Path| {
+        std::fs::read_to_string(dir.join("small_hot_press.csv"))
+            .map(|s| s.lines().count())
+            .unwrap_or(0)
+    };
+    let stopped_at = rows(&out);
+    // the resumed run starts with the samples before the checkpoint and goes on
+    let again = out.join("resumed");
+    let pipeline =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_hot_press.ron");
+    let child = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
+        .args(["run", pipeline.to_str().unwrap(), "--quiet", "--out"])
+        .arg(&again)
+        .args([
+            "--set",
+            "record.mcap=true",
+            "--set",
+            "phases.3.duration=1e6",
+            "--resume",
+        ])
+        .arg(&checkpoint)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut went_on = false;
+    for _ in 0..600 {
+        if rows(&again) > stopped_at + 5 {
+            went_on = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    signal(&child, "-TERM");
+    let result = child.wait_with_output().unwrap();
+    assert!(went_on, "{}", String::from_utf8_lossy(&result.stderr));
+    assert_eq!(result.status.code(), Some(143));
 }
 
 #[test]

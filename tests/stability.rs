@@ -8,6 +8,25 @@ use sinterdem::process::StepMode;
 /// A cubic cluster of 27 touching spheres in a periodic box with small random velocities,
 /// undamped: kinetic + elastic energy is conserved by the central-difference scheme.
 fn cluster(zeta: f64, safety: f64) -> String {
+    cluster_with(
+        zeta,
+        &format!("Auto(safety: {safety})"),
+        "293.15",
+        "Compaction(duration: 1.0, contact: \"kelvin_voigt\")",
+    )
+}
+
+/// The same cluster at 1400 °C under the sintering law: driving force, Maxwell viscosity, necks.
+fn sintering_cluster(time_step: &str) -> String {
+    cluster_with(
+        0.1,
+        time_step,
+        "1673.15",
+        "Sintering(duration: 1.0, contact: \"sintering\")",
+    )
+}
+
+fn cluster_with(zeta: f64, time_step: &str, temperature: &str, phase: &str) -> String {
     let r = 1.0e-5;
     let a = 1.98 * r; // slight overlaps
     let mut rows = Vec::new();
@@ -31,10 +50,10 @@ fn cluster(zeta: f64, safety: f64) -> String {
     }
     let l = 3.0 * a;
     format!(
-        "Pipeline(name: \"cluster\", material: {}, powder: Particles([{}]), \
-         container: PeriodicBox(size: ({l:e}, {l:e}, {l:e})), \
-         integrator: Integrator(time_step: Auto(safety: {safety}), mass_scaling: 1.0), \
-         phases: [Compaction(duration: 1.0, contact: \"kelvin_voigt\")])",
+        "Pipeline(name: \"cluster\", initial_temperature: {temperature}, material: {}, \
+         powder: Particles([{}]), container: PeriodicBox(size: ({l:e}, {l:e}, {l:e})), \
+         integrator: Integrator(time_step: {time_step}, mass_scaling: 1.0), \
+         phases: [{phase}], record: Record(every: 1.0e-3, csv: false, plots: false))",
         material(zeta),
         rows.join(", ")
     )
@@ -106,6 +125,8 @@ fn steps_below_the_stable_limit_stay_bounded_and_above_it_are_refused() {
 
 #[test]
 fn recordings_never_hold_a_non_finite_number() {
+    // (the whole small hot-pressing process: it also shows that the energy-growth check never
+    // fires in a stable run)
     let out = std::env::temp_dir().join(format!("sinterdem-finite-{}", std::process::id()));
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/pipelines/small_hot_press.ron");
@@ -147,4 +168,75 @@ fn an_unwritable_output_directory_is_refused_before_the_run() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stderr).contains("output directory"));
+}
+
+/// The pair critical step and the stable limit of the clusters above (S = 1).
+fn limits() -> (f64, f64) {
+    let m =
+        sinterdem::config::parse_pipeline(&cluster(0.1, 0.2), std::path::Path::new("t.ron"), &[])
+            .unwrap()
+            .pipeline
+            .material;
+    let m_min = 5910.0 * 4.0 / 3.0 * std::f64::consts::PI * 1.0e-15;
+    (
+        sinterdem::process::critical_time_step(m_min, &m, 1.0),
+        sinterdem::process::stable_time_step(m_min, &m, 1.0),
+    )
+}
+
+/// Run a cluster's single phase for `steps` steps through the run loop (health and
+/// energy-growth checks included), with the time step forced to `dt` if given.
+fn run_steps(
+    text: &str,
+    steps: u64,
+    dt: Option<f64>,
+) -> Result<sinterdem::measure::Sample, sinterdem::Error> {
+    let mut sim = sim_from(text);
+    if let Some(dt) = dt {
+        sim.plans[0].dt = dt;
+    }
+    sim.plans[0].steps = steps;
+    sim.plans[0].duration = steps as f64 * sim.plans[0].dt;
+    let s = sim.run(&mut [], &mut ())?;
+    Ok(s.phases[0].last.clone())
+}
+
+#[test]
+fn a_sintering_scene_swept_from_five_percent_to_one_and_a_half_critical_steps_is_bounded_or_refused()
+ {
+    let (critical, stable) = limits();
+    for factor in [0.05, 0.1, 0.2, 0.25, 0.5, 1.0, 1.5] {
+        let dt = factor * critical;
+        let text = sintering_cluster(&format!("Fixed({dt:e})"));
+        if dt <= stable {
+            let last = run_steps(&text, 20_000, None)
+                .unwrap_or_else(|e| panic!("{factor} × critical: {e}"));
+            assert!(last.kinetic_energy.is_finite() && last.max_relative_overlap < 0.5);
+            assert!(last.contacts > 0, "the sintering cluster holds together");
+        } else {
+            let loaded =
+                sinterdem::config::parse_pipeline(&text, std::path::Path::new("t.ron"), &[])
+                    .unwrap();
+            let err = sinterdem::Simulation::new(&loaded).err().expect("refused");
+            assert_eq!(err.exit_code(), 2);
+            assert!(err.to_string().contains("stable limit"), "{err}");
+        }
+    }
+}
+
+#[test]
+fn a_step_forced_above_the_limit_stops_the_run_on_energy_growth_with_step_time_and_particle() {
+    let (critical, _) = limits();
+    for text in [cluster(0.1, 0.2), sintering_cluster("Auto(safety: 0.2)")] {
+        let err = run_steps(&text, 20_000, Some(1.5 * critical)).unwrap_err();
+        assert_eq!(err.exit_code(), 1, "{err}");
+        let msg = err.to_string();
+        assert!(msg.contains("numerical instability"), "{msg}");
+        assert!(msg.contains("energy growth"), "{msg}");
+        assert!(
+            msg.contains("at step") && msg.contains("process time") && msg.contains("particle"),
+            "{msg}"
+        );
+        assert!(msg.contains("reduce the time step"), "{msg}");
+    }
 }
