@@ -37,3 +37,52 @@ fn one_and_two_threads_give_bitwise_identical_states() {
     assert_eq!(one.len(), two.len());
     assert!(one == two, "the states differ between 1 and 2 threads");
 }
+
+/// Record the benchmark packing's first 200 steps (a sample every 20) with `threads` workers.
+fn recordings_with(threads: usize) -> (Vec<u8>, Vec<u8>) {
+    let out = std::env::temp_dir().join(format!(
+        "sinterdem-threads-{}-{threads}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&out);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/bench_dense_10000.ron");
+    let mut overrides = vec![
+        "phases.0.duration=6.0e-7".to_string(),
+        "record.every=6.0e-8".to_string(),
+        "record.particles_every=3.0e-7".to_string(),
+        "record.csv=true".to_string(),
+    ];
+    if cfg!(feature = "mcap") {
+        overrides.push("record.mcap=true".to_string());
+    }
+    let loaded = load_pipeline(&path, &overrides).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let opts = sinterdem::run::RunOptions {
+            out_dir: out.clone(),
+            quiet: true,
+            ..Default::default()
+        };
+        sinterdem::run::run_pipeline(&loaded, &opts, &mut ()).unwrap();
+    });
+    let read =
+        |ext: &str| std::fs::read(out.join(format!("bench_dense_10000.{ext}"))).unwrap_or_default();
+    (read("csv"), read("mcap"))
+}
+
+#[test]
+fn one_and_two_threads_and_two_runs_give_identical_recordings() {
+    let one = recordings_with(1);
+    let two = recordings_with(2);
+    assert!(one.0.len() > 1000, "the CSV holds samples");
+    assert!(
+        one.0 == two.0,
+        "/process (CSV) differs between 1 and 2 threads"
+    );
+    assert!(one.1 == two.1, "the MCAP differs between 1 and 2 threads");
+    let again = recordings_with(1);
+    assert!(one == again, "two runs of the same pipeline differ");
+}
