@@ -100,8 +100,13 @@ pub struct VariantResult {
     pub axial_error: f64,
     /// RMS(σ_rr − σ_rr,ref) / p_max.
     pub radial_error: f64,
+    /// (density, axial, radial) errors against the next more expensive variant (`None` for the
+    /// most expensive): with variants a factor apart, the error of one step of refinement.
+    pub step_errors: Option<(f64, f64, f64)>,
     /// The samples.
     pub samples: Vec<Sample>,
+    /// Why the variant's run failed (then it has no errors).
+    pub failure: Option<String>,
 }
 
 fn key(s: &Sample) -> (&'static str, i64) {
@@ -160,9 +165,18 @@ pub fn vary(
         let t = Instant::now();
         let mut sim = Simulation::new(&variant)?;
         let n = sim.particle_count() as f64;
-        let summary = sim.run(&mut [], &mut ())?;
+        // a variant that blows up is a result of the study, not the end of it
+        let (summary, failure) = match sim.run(&mut [], &mut ()) {
+            Ok(s) => (s, None),
+            Err(e @ Error::Run(_)) => {
+                progress(&format!("  failed: {e}"));
+                (sim.summary.clone(), Some(e.to_string()))
+            }
+            Err(e) => return Err(e),
+        };
         let seconds = t.elapsed().as_secs_f64();
-        let steps: u64 = summary.phases.iter().map(|p| p.steps).sum();
+        // every step actually taken, the fill's included
+        let steps = sim.app.world().resource::<crate::process::Process>().step;
         out.push(VariantResult {
             value: v.clone(),
             seconds,
@@ -170,21 +184,37 @@ pub fn vary(
             density_error: 0.0,
             axial_error: 0.0,
             radial_error: 0.0,
+            step_errors: None,
             samples: summary.samples,
+            failure,
         });
     }
-    let reference = out
+    let ok: Vec<usize> = (0..out.len()).filter(|&k| out[k].failure.is_none()).collect();
+    let Some(&reference) = ok
         .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.particle_steps.total_cmp(&b.1.particle_steps))
-        .map(|(k, _)| k)
-        .unwrap_or(0);
+        .max_by(|&&a, &&b| out[a].particle_steps.total_cmp(&out[b].particle_steps))
+    else {
+        return Ok(out);
+    };
     let ref_samples = out[reference].samples.clone();
-    for r in out.iter_mut() {
+    for &k in &ok {
+        let r = &mut out[k];
         let (d, a, rr) = errors(&r.samples, &ref_samples);
         r.density_error = d;
         r.axial_error = a;
         r.radial_error = rr;
+    }
+    // each variant against the cheapest variant that costs more
+    let costs: Vec<f64> = out.iter().map(|r| r.particle_steps).collect();
+    for &k in &ok {
+        let next = ok
+            .iter()
+            .copied()
+            .filter(|&j| costs[j] > costs[k])
+            .min_by(|&a, &b| costs[a].total_cmp(&costs[b]));
+        if let Some(j) = next {
+            out[k].step_errors = Some(errors(&out[k].samples, &out[j].samples));
+        }
     }
     Ok(out)
 }
@@ -194,18 +224,41 @@ pub fn table(path: &str, results: &[VariantResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<16} {:>10} {:>14} {:>14} {:>14} {:>14}",
+        "{:<28} {:>9} {:>14} {:>11} {:>10} {:>10}   {:>11} {:>10} {:>10}",
         path.rsplit('.').next().unwrap_or(path),
         "wall [s]",
         "particle-steps",
         "density err",
         "axial err",
-        "radial err"
+        "radial err",
+        "vs next: ρ",
+        "axial",
+        "radial"
     );
     for r in results {
+        if let Some(f) = &r.failure {
+            let _ = writeln!(
+                s,
+                "{:<28} {:>9.2} {:>14.3e}   failed: {}",
+                r.value,
+                r.seconds,
+                r.particle_steps,
+                f.chars().take(90).collect::<String>()
+            );
+            continue;
+        }
+        let next = match r.step_errors {
+            Some((d, a, rr)) => format!(
+                "{:>11.2e} {:>9.3}% {:>9.3}%",
+                d,
+                100.0 * a,
+                100.0 * rr
+            ),
+            None => format!("{:>11} {:>10} {:>10}", "—", "—", "—"),
+        };
         let _ = writeln!(
             s,
-            "{:<16} {:>10.2} {:>14.3e} {:>14.2e} {:>13.3}% {:>13.3}%",
+            "{:<28} {:>9.2} {:>14.3e} {:>11.2e} {:>9.3}% {:>9.3}%   {next}",
             r.value,
             r.seconds,
             r.particle_steps,
@@ -226,18 +279,21 @@ pub fn write(
 ) -> std::io::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut text = String::from(
-        "variant,value,wall_seconds,particle_steps,density_error,axial_error,radial_error\n",
+        "variant,value,wall_seconds,particle_steps,density_error,axial_error,radial_error,\
+         next_density_error,next_axial_error,next_radial_error,failure\n",
     );
     for r in results {
+        let (nd, na, nr) = r.step_errors.unwrap_or((f64::NAN, f64::NAN, f64::NAN));
         let _ = writeln!(
             text,
-            "{path},\"{}\",{},{},{},{},{}",
+            "{path},\"{}\",{},{},{},{},{},{nd},{na},{nr},\"{}\"",
             r.value.replace('"', "\"\""),
             r.seconds,
             r.particle_steps,
             r.density_error,
             r.axial_error,
-            r.radial_error
+            r.radial_error,
+            r.failure.as_deref().unwrap_or("").replace('"', "\"\"")
         );
     }
     let csv = dir.join(format!("{name}_bench.csv"));
@@ -250,7 +306,7 @@ pub fn write(
         let pts = |f: &dyn Fn(&VariantResult) -> f64| -> Vec<(f64, f64)> {
             let mut v: Vec<(f64, f64)> = results
                 .iter()
-                .filter(|r| f(r) > 0.0 && f(r).is_finite())
+                .filter(|r| r.failure.is_none() && f(r) > 0.0 && f(r).is_finite())
                 .map(|r| (r.seconds.log10(), f(r).log10()))
                 .collect();
             v.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -214,13 +214,107 @@ pub enum Container {
 pub struct Integrator {
     /// How the time step is chosen.
     pub time_step: TimeStep,
-    /// Mass (density) scaling factor S: inertia m·S, gravity unscaled. Default 1.
+    /// Mass (density) scaling factor S: inertia m·S, gravity unscaled: a number, or
+    /// `Auto(period_fraction: f)` to choose it per phase (see [`MassScaling`]). Default 1.
     #[serde(default = "default_mass_scaling")]
-    pub mass_scaling: f64,
+    pub mass_scaling: MassScaling,
 }
 
-fn default_mass_scaling() -> f64 {
-    1.0
+fn default_mass_scaling() -> MassScaling {
+    MassScaling::Fixed(1.0)
+}
+
+/// The mass scaling factor S of a phase: given, or chosen from the phase's time scale.
+///
+/// `Auto(period_fraction: f)` picks, for each phase with a duration D, the largest S at which
+/// the specimen's lowest natural period (the axial mode of the die column, or across a periodic
+/// box; [`crate::container::PunchServo::axial_period`], ∝ √S) is `f·D`:
+/// `S = max(1, (f D / T₁)²)` with `T₁` the period at S = 1. A quasi-static phase needs
+/// `f ≪ 1`; inertia errors scale as f². The fill's packing does not depend on S (its time
+/// scale follows the contact time, see `phases::filling`), so a `Filling` phase resolves
+/// `Auto` to S = 1; a phase of duration 0 uses S = 1 too. In RON: `mass_scaling: 1.0e11` or
+/// `mass_scaling: Auto(period_fraction: 0.004)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MassScaling {
+    /// This factor (≥ 1).
+    Fixed(f64),
+    /// The specimen's natural period is `period_fraction` of the phase duration.
+    Auto {
+        /// f, in (0, 1).
+        period_fraction: f64,
+    },
+}
+
+impl MassScaling {
+    /// The factor, for a given value; `None` for `Auto`.
+    pub fn fixed(self) -> Option<f64> {
+        match self {
+            MassScaling::Fixed(s) => Some(s),
+            MassScaling::Auto { .. } => None,
+        }
+    }
+    /// The factor for a phase of `duration` whose specimen has period `period_at_one` (s) at
+    /// S = 1.
+    pub fn resolve(self, duration: f64, period_at_one: f64) -> f64 {
+        match self {
+            MassScaling::Fixed(s) => s,
+            MassScaling::Auto { period_fraction } => {
+                if duration > 0.0 && period_at_one > 0.0 {
+                    (period_fraction * duration / period_at_one).powi(2).max(1.0)
+                } else {
+                    1.0
+                }
+            }
+        }
+    }
+}
+
+impl Serialize for MassScaling {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        match self {
+            MassScaling::Fixed(v) => s.serialize_f64(*v),
+            MassScaling::Auto { period_fraction } => {
+                let mut st = s.serialize_struct("Auto", 1)?;
+                st.serialize_field("period_fraction", period_fraction)?;
+                st.end()
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for MassScaling {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, MapAccess, Visitor};
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Auto {
+            period_fraction: f64,
+        }
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = MassScaling;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number ≥ 1 or Auto(period_fraction: …)")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<MassScaling, E> {
+                Ok(MassScaling::Fixed(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<MassScaling, E> {
+                Ok(MassScaling::Fixed(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<MassScaling, E> {
+                Ok(MassScaling::Fixed(v as f64))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, m: A) -> Result<MassScaling, A::Error> {
+                let a = Auto::deserialize(de::value::MapAccessDeserializer::new(m))?;
+                Ok(MassScaling::Auto {
+                    period_fraction: a.period_fraction,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// Time-step choice.
@@ -802,11 +896,20 @@ fn validate_integrator(
     base: &str,
     err: &dyn Fn(&str, String) -> InputError,
 ) -> Result<(), InputError> {
-    if !(i.mass_scaling.is_finite() && i.mass_scaling >= 1.0) {
-        return Err(err(
-            &format!("{base}.mass_scaling"),
-            format!("must be a finite number ≥ 1, got {}", i.mass_scaling),
-        ));
+    match i.mass_scaling {
+        MassScaling::Fixed(s) if !(s.is_finite() && s >= 1.0) => {
+            return Err(err(
+                &format!("{base}.mass_scaling"),
+                format!("must be a finite number ≥ 1, got {s}"),
+            ));
+        }
+        MassScaling::Auto { period_fraction: f } if !(f.is_finite() && f > 0.0 && f < 1.0) => {
+            return Err(err(
+                &format!("{base}.mass_scaling.period_fraction"),
+                format!("must be in (0, 1), got {f}"),
+            ));
+        }
+        _ => {}
     }
     match i.time_step {
         TimeStep::Auto { safety } if !(safety.is_finite() && safety > 0.0 && safety <= 1.0) => {

@@ -1,7 +1,7 @@
 //! The process clock and profiles: time, step, temperature and applied pressure, the active
 //! phase, and the time step of the mass-scaled system.
 
-use crate::config::{Integrator, Material, TimeStep};
+use crate::config::{Material, TimeStep};
 use crate::contact::LawChoice;
 use bevy_ecs::prelude::*;
 
@@ -124,22 +124,24 @@ pub fn critical_time_step(m_min: f64, material: &Material, mass_scaling: f64) ->
     2.0 / omega * ((1.0 + z * z).sqrt() - z)
 }
 
-/// The time step chosen by `integrator`, or an error naming the stable limit.
+/// The time step chosen by `time_step` at mass scaling `mass_scaling`, with the pair critical
+/// step, or an error naming the stable limit.
 pub fn choose_time_step(
-    integrator: &Integrator,
+    time_step: &TimeStep,
+    mass_scaling: f64,
     m_min: f64,
     material: &Material,
 ) -> Result<(f64, f64), String> {
-    let critical = critical_time_step(m_min, material, integrator.mass_scaling);
-    let stable = stable_time_step(m_min, material, integrator.mass_scaling);
-    match integrator.time_step {
+    let critical = critical_time_step(m_min, material, mass_scaling);
+    let stable = stable_time_step(m_min, material, mass_scaling);
+    match *time_step {
         TimeStep::Auto { safety } => Ok((safety * critical, critical)),
         TimeStep::Fixed(dt) if dt <= stable => Ok((dt, critical)),
         TimeStep::Fixed(dt) => Err(format!(
             "the fixed time step {dt:.3e} s is above the stable limit {stable:.3e} s of this \
              system (mass scaling {:.3e}; the pair critical step is {critical:.3e} s); use at \
              most {stable:.3e} s or Auto(safety: …)",
-            integrator.mass_scaling
+            mass_scaling
         )),
     }
 }

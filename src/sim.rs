@@ -296,14 +296,39 @@ impl Simulation {
         };
         // phase plans
         let m_min = p.material.density * sphere_volume(r_min);
+        // the specimen's lowest natural period at S = 1, for Auto mass scaling: the axial mode
+        // of the die column at a packed height (solid fraction 0.6), or across the box
+        let period_at_one = {
+            let height = match (&walls, &p.container) {
+                (Walls::Die(d), _) => {
+                    let packed = vs / (d.area() * 0.6);
+                    if filling.is_some() {
+                        packed.min(d.geometry.top)
+                    } else {
+                        d.geometry.top
+                    }
+                }
+                (_, Container::PeriodicBox { size }) => size.2,
+                _ => 0.0,
+            };
+            PunchServo::axial_period(
+                p.material.contact_stiffness,
+                mean_radius,
+                p.material.density,
+                1.0,
+                height,
+            )
+        };
         let mut plans = Vec::new();
         for (k, ph) in p.phases.iter().enumerate() {
             let (integ, field) = match ph.integrator() {
                 Some(i) => (i, format!("phases.{k}.integrator.time_step")),
                 None => (p.integrator, "integrator.time_step".to_string()),
             };
-            let (dt, critical) =
-                choose_time_step(&integ, m_min, &p.material).map_err(|m| field_err(&field, m))?;
+            let phase_duration = ph.spec().map_or(0.0, |s| s.duration);
+            let mass_scaling = integ.mass_scaling.resolve(phase_duration, period_at_one);
+            let (dt, critical) = choose_time_step(&integ.time_step, mass_scaling, m_min, &p.material)
+                .map_err(|m| field_err(&field, m))?;
             let (steps, duration, dt) = match ph.spec() {
                 Some(s) if s.duration > 0.0 => {
                     let steps = (s.duration / dt - 1e-9).ceil().max(1.0) as u64;
@@ -313,7 +338,7 @@ impl Simulation {
                 None => {
                     // filling budget: see phases::filling
                     let m_max = p.material.density * sphere_volume(r_max);
-                    let t_n = (m_max * integ.mass_scaling / p.material.contact_stiffness).sqrt();
+                    let t_n = (m_max * mass_scaling / p.material.contact_stiffness).sqrt();
                     let v_t = 0.02 * r_min / t_n;
                     let height = match &walls {
                         Walls::Die(d) => d.geometry.top,
@@ -328,8 +353,8 @@ impl Simulation {
                 name: ph.name(),
                 dt,
                 critical_dt: critical,
-                stable_dt: crate::process::stable_time_step(m_min, &p.material, integ.mass_scaling),
-                mass_scaling: integ.mass_scaling,
+                stable_dt: crate::process::stable_time_step(m_min, &p.material, mass_scaling),
+                mass_scaling,
                 steps,
                 duration,
             });
@@ -692,6 +717,9 @@ impl Simulation {
                 for r in recorders.iter_mut() {
                     r.phase_started(plan.name, p.time, p.step).map_err(io)?;
                 }
+                // a new mass scaling changes every kinetic energy at once: the growth check
+                // compares with the state at the phase's start under the new S
+                c.fast_ratio = self.fastest_particle().0;
             }
             let (t_start, step_start) = c.phase_start;
             if plan.name == "filling" {
@@ -905,21 +933,31 @@ impl Simulation {
         Ok(())
     }
 
+    /// The largest `m S v² / (k_n (r/2)²)` over the particles (velocities of the ECS, which
+    /// the solver view copies at every step), and its particle.
+    fn fastest_particle(&mut self) -> (f64, usize) {
+        let world = self.app.world_mut();
+        let s = world.resource::<Process>().mass_scaling;
+        let k = world.resource::<MaterialRes>().0.contact_stiffness;
+        let (mut worst, mut at) = (0.0f64, 0usize);
+        for (i, v, m, r) in world
+            .query::<(&ParticleIndex, &Velocity, &Mass, &Radius)>()
+            .iter(world)
+        {
+            let ratio = m.0 * s * v.0.norm_squared() / (k * 0.25 * r.0 * r.0);
+            if ratio > worst {
+                (worst, at) = (ratio, i.0 as usize);
+            }
+        }
+        (worst, at)
+    }
+
     /// Energy growth: stop when a particle's kinetic energy exceeds the elastic energy of an
     /// overlap of half its radius, `½ m S v² > ½ k_n (r/2)²` (a quasi-static process never comes
     /// near it), while growing fourfold or more since the last check.
     fn energy_check(&mut self, c: &mut RunCursor) -> Result<(), RunError> {
-        let world = self.app.world();
-        let process = world.resource::<Process>();
-        let k = world.resource::<MaterialRes>().0.contact_stiffness;
-        let b = world.resource::<SolverBodies>();
-        let (mut worst, mut at) = (0.0f64, 0usize);
-        for (i, ((v, m), r)) in b.v.iter().zip(&b.m).zip(&b.r).enumerate() {
-            let ratio = m * process.mass_scaling * v.norm_squared() / (k * 0.25 * r * r);
-            if ratio > worst {
-                (worst, at) = (ratio, i);
-            }
-        }
+        let (worst, at) = self.fastest_particle();
+        let process = self.app.world().resource::<Process>();
         let before = std::mem::replace(&mut c.fast_ratio, worst);
         if worst > 1.0 && worst > 4.0 * before {
             return Err(RunError {
