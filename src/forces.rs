@@ -35,6 +35,9 @@ pub struct PairTally {
 /// Candidate pairs per parallel task: big enough that a task outweighs its scheduling.
 pub const PAIRS_PER_TASK: usize = 4096;
 
+/// Particles per parallel task of the force gather.
+pub const PARTICLES_PER_TASK: usize = 1024;
+
 /// One candidate pair: `None` when apart (its history is reset when committing), else the unit
 /// normal from i to j, the normal force and the overlap over the smaller radius.
 #[inline(always)]
@@ -90,9 +93,10 @@ fn pair<L: ContactLaw, S: Space, const COMMIT: bool>(
 /// Particle–particle forces of every candidate pair, added into `f`.
 ///
 /// With more than one rayon thread the pairs are evaluated in parallel tasks of
-/// [`PAIRS_PER_TASK`] pairs that only write their own pair's force and normal; the forces are
-/// then added to the particles in pair order by one thread, with the same operations as the
-/// serial loop, so the result is bitwise the same for any number of threads.
+/// [`PAIRS_PER_TASK`] pairs that only write their own pair's force vector; then every particle
+/// gathers, in parallel, the forces of its pairs in pair order — first the pairs `(a, p)`,
+/// `a < p`, then its own row `(p, b)` — which are the operations of the serial loop in the
+/// serial loop's order, so the result is bitwise the same for any number of threads.
 #[inline(never)]
 pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     law: &L,
@@ -114,24 +118,30 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         pairs,
         state,
         force,
-        normal,
+        pair_force,
         sqrt_reduced_mass,
+        row_start,
+        col_start,
+        col_pairs,
         ..
     } = contacts;
     let add = |t: PairTally, u: PairTally| PairTally {
         contacts: t.contacts + u.contacts,
         max_relative_overlap: t.max_relative_overlap.max(u.max_relative_overlap),
     };
-    if rayon::current_num_threads() > 1 && pairs.len() >= 2 * PAIRS_PER_TASK {
+    if rayon::current_num_threads() > 1
+        && pairs.len() >= 2 * PAIRS_PER_TASK
+        && row_start.len() == n + 1
+    {
         use rayon::prelude::*;
-        normal.resize(pairs.len(), Vec3::zeros());
+        pair_force.resize(pairs.len(), Vec3::zeros());
         let tally = pairs
             .par_chunks(PAIRS_PER_TASK)
             .zip(state.par_chunks_mut(PAIRS_PER_TASK))
             .zip(force.par_chunks_mut(PAIRS_PER_TASK))
-            .zip(normal.par_chunks_mut(PAIRS_PER_TASK))
+            .zip(pair_force.par_chunks_mut(PAIRS_PER_TASK))
             .zip(sqrt_reduced_mass.par_chunks(PAIRS_PER_TASK))
-            .map(|((((p, st), fo), no), rm)| {
+            .map(|((((p, st), fo), pf), rm)| {
                 let mut t = PairTally::default();
                 for k in 0..p.len() {
                     let (i, j) = (p[k].0 as usize, p[k].1 as usize);
@@ -149,11 +159,11 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
                     ) {
                         None => {
                             fo[k] = 0.0;
-                            no[k] = Vec3::repeat(f64::NAN);
+                            pf[k] = Vec3::repeat(f64::NAN);
                         }
                         Some((nv, fn_, ov)) => {
                             fo[k] = fn_;
-                            no[k] = nv;
+                            pf[k] = nv * fn_;
                             t.contacts += 1;
                             t.max_relative_overlap = t.max_relative_overlap.max(ov);
                         }
@@ -162,17 +172,25 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
                 t
             })
             .reduce(PairTally::default, add);
-        for ((&(i, j), &fn_), nv) in pairs.iter().zip(force.iter()).zip(normal.iter()) {
-            if nv.x.is_nan() {
-                continue;
-            }
-            let fv = nv * fn_;
-            // SAFETY: as in `pair`
-            unsafe {
-                *f.get_unchecked_mut(i as usize) -= fv;
-                *f.get_unchecked_mut(j as usize) += fv;
-            }
-        }
+        let pair_force = &pair_force[..];
+        f.par_chunks_mut(PARTICLES_PER_TASK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (q, fp) in chunk.iter_mut().enumerate() {
+                    let p = c * PARTICLES_PER_TASK + q;
+                    for &k in &col_pairs[col_start[p] as usize..col_start[p + 1] as usize] {
+                        let fv = pair_force[k as usize];
+                        if !fv.x.is_nan() {
+                            *fp += fv;
+                        }
+                    }
+                    for fv in &pair_force[row_start[p] as usize..row_start[p + 1] as usize] {
+                        if !fv.x.is_nan() {
+                            *fp -= *fv;
+                        }
+                    }
+                }
+            });
         return tally;
     }
     let mut tally = PairTally::default();

@@ -90,8 +90,16 @@ pub struct ContactList {
     pub state: Vec<ContactState>,
     /// Normal force of each pair at the last evaluation, N (positive = repulsive).
     pub force: Vec<f64>,
-    /// Unit normal of each pair at the last evaluation (scratch of the parallel force loop).
-    pub normal: Vec<Vec3>,
+    /// Force on j of each pair at the last parallel evaluation (scratch; NaN when apart).
+    #[serde(skip)]
+    pub pair_force: Vec<Vec3>,
+    /// Pairs `row_start[i]..row_start[i + 1]` are particle i's pairs `(i, j)`, `j > i`.
+    pub row_start: Vec<u32>,
+    /// `col_pairs[col_start[j]..col_start[j + 1]]` are the indices of the pairs `(a, j)`, in
+    /// increasing order.
+    pub col_start: Vec<u32>,
+    /// See `col_start`.
+    pub col_pairs: Vec<u32>,
     /// √(m_i m_j / (m_i + m_j)) of each pair (unscaled masses), √kg.
     pub sqrt_reduced_mass: Vec<f64>,
     /// Number of particles the pairs were built for (every index is below it).
@@ -101,7 +109,12 @@ pub struct ContactList {
     new_pairs: Vec<(u32, u32)>,
     #[serde(skip)]
     new_state: Vec<ContactState>,
+    #[serde(skip)]
+    new_cursor: Vec<u32>,
 }
+
+/// Particles per task of a Verlet rebuild.
+pub const REBUILD_CHUNK: usize = 512;
 
 /// The Verlet list's bookkeeping.
 #[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -122,6 +135,8 @@ pub struct VerletList {
     cell_of: Vec<u32>,
     #[serde(skip)]
     cell_fill: Vec<u32>,
+    #[serde(skip)]
+    chunk_pairs: Vec<Vec<(u32, u32)>>,
 }
 
 impl VerletList {
@@ -136,6 +151,7 @@ impl VerletList {
             cell_items: Vec::new(),
             cell_of: Vec::new(),
             cell_fill: Vec::new(),
+            chunk_pairs: Vec::new(),
         }
     }
 
@@ -178,6 +194,11 @@ impl VerletList {
             contacts.state.clear();
             contacts.force.clear();
             contacts.sqrt_reduced_mass.clear();
+            contacts.row_start.clear();
+            contacts.row_start.push(0);
+            contacts.col_start.clear();
+            contacts.col_start.push(0);
+            contacts.col_pairs.clear();
             contacts.built_for = 0;
             return;
         }
@@ -260,39 +281,62 @@ impl VerletList {
             (out, m)
         };
         let space = periodic.map(PeriodicSpace::new);
-        for i in 0..n {
-            let seg = contacts.new_pairs.len();
-            let p = &x[i];
-            let c = [coord(p, 0), coord(p, 1), coord(p, 2)];
-            let (ox, mx) = offsets(0, c[0]);
-            let (oy, my) = offsets(1, c[1]);
-            let (oz, mz) = offsets(2, c[2]);
-            for &cx in &ox[..mx] {
-                for &cy in &oy[..my] {
-                    for &cz in &oz[..mz] {
-                        let cc = (cx * dims[1] + cy) * dims[2] + cz;
-                        let (a, b) = (
-                            self.cell_start[cc] as usize,
-                            self.cell_start[cc + 1] as usize,
-                        );
-                        for &j in &self.cell_items[a..b] {
-                            if (j as usize) <= i {
-                                continue;
-                            }
-                            let d = match &space {
-                                Some(s) => s.delta(p, &x[j as usize]),
-                                None => x[j as usize] - p,
-                            };
-                            let cut = r[i] + r[j as usize] + self.skin;
-                            if d.norm_squared() < cut * cut {
-                                contacts.new_pairs.push((i as u32, j));
+        let (cell_start, cell_items, skin) = (&self.cell_start, &self.cell_items, self.skin);
+        // the pairs (i, j > i) of particles i in chunk `c`, each row sorted by j
+        let scan = |c: usize, out: &mut Vec<(u32, u32)>| {
+            out.clear();
+            for i in c * REBUILD_CHUNK..n.min((c + 1) * REBUILD_CHUNK) {
+                let seg = out.len();
+                let p = &x[i];
+                let cut_i = r[i] + skin;
+                let c = [coord(p, 0), coord(p, 1), coord(p, 2)];
+                let (ox, mx) = offsets(0, c[0]);
+                let (oy, my) = offsets(1, c[1]);
+                let (oz, mz) = offsets(2, c[2]);
+                for &cx in &ox[..mx] {
+                    for &cy in &oy[..my] {
+                        for &cz in &oz[..mz] {
+                            let cc = (cx * dims[1] + cy) * dims[2] + cz;
+                            let (a, b) = (cell_start[cc] as usize, cell_start[cc + 1] as usize);
+                            for &j in &cell_items[a..b] {
+                                if (j as usize) <= i {
+                                    continue;
+                                }
+                                let d = match &space {
+                                    Some(s) => s.delta(p, &x[j as usize]),
+                                    None => x[j as usize] - p,
+                                };
+                                let cut = cut_i + r[j as usize];
+                                if d.norm_squared() < cut * cut {
+                                    out.push((i as u32, j));
+                                }
                             }
                         }
                     }
                 }
+                out[seg..].sort_unstable();
             }
-            contacts.new_pairs[seg..].sort_unstable();
+        };
+        // chunks of particles scanned in parallel tasks and joined in order: the list is the
+        // same for any number of threads
+        let chunks = n.div_ceil(REBUILD_CHUNK);
+        let mut chunk_pairs = std::mem::take(&mut self.chunk_pairs);
+        chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
+        if rayon::current_num_threads() > 1 && chunks > 1 {
+            use rayon::prelude::*;
+            chunk_pairs[..chunks]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(c, out)| scan(c, out));
+        } else {
+            for (c, out) in chunk_pairs[..chunks].iter_mut().enumerate() {
+                scan(c, out);
+            }
         }
+        for out in &chunk_pairs[..chunks] {
+            contacts.new_pairs.extend_from_slice(out);
+        }
+        self.chunk_pairs = chunk_pairs;
         // carry history over by merging the two sorted lists
         contacts.new_state.clear();
         let mut k = 0;
@@ -317,7 +361,38 @@ impl VerletList {
                 let (a, b) = (m[i as usize], m[j as usize]);
                 (a * b / (a + b)).sqrt()
             }));
+        contacts.index_rows_and_columns(n);
         contacts.built_for = n;
+    }
+}
+
+impl ContactList {
+    /// Build the row and column indices of the sorted pairs for `n` particles.
+    pub fn index_rows_and_columns(&mut self, n: usize) {
+        self.row_start.clear();
+        self.row_start.resize(n + 1, 0);
+        self.col_start.clear();
+        self.col_start.resize(n + 1, 0);
+        for &(i, j) in &self.pairs {
+            self.row_start[i as usize + 1] += 1;
+            self.col_start[j as usize + 1] += 1;
+        }
+        for p in 0..n {
+            self.row_start[p + 1] += self.row_start[p];
+            self.col_start[p + 1] += self.col_start[p];
+        }
+        self.col_pairs.clear();
+        self.col_pairs.resize(self.pairs.len(), 0);
+        // fill each column in pair order (a kept cursor vector: no allocation)
+        let mut cursor = std::mem::take(&mut self.new_cursor);
+        cursor.clear();
+        cursor.extend_from_slice(&self.col_start[..n]);
+        for (k, &(_, j)) in self.pairs.iter().enumerate() {
+            let c = &mut cursor[j as usize];
+            self.col_pairs[*c as usize] = k as u32;
+            *c += 1;
+        }
+        self.new_cursor = cursor;
     }
 }
 
