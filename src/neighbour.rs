@@ -162,13 +162,15 @@ impl VerletList {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
-        let moved = |d: Vec3| d.norm_squared() > limit;
-        match periodic {
-            Some(p) => x
-                .iter()
-                .zip(&self.reference)
-                .any(|(a, b)| moved(p.image(a - b))),
-            None => x.iter().zip(&self.reference).any(|(a, b)| moved(a - b)),
+        let moved = |(a, b): (&Vec3, &Vec3)| match periodic {
+            Some(p) => p.image(a - b).norm_squared() > limit,
+            None => (a - b).norm_squared() > limit,
+        };
+        if rayon::current_num_threads() > 1 && x.len() >= 8192 {
+            use rayon::prelude::*;
+            x.par_iter().zip(&self.reference).any(moved)
+        } else {
+            x.iter().zip(&self.reference).any(moved)
         }
     }
 

@@ -314,27 +314,53 @@ pub fn external_forces(
     }
 }
 
-/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt`.
+/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt` (in parallel on the solver
+/// view when there are threads: each particle's update is independent), then copied into the
+/// particles' components.
 fn integrate(
     mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
-    bodies: Res<SolverBodies>,
+    mut bodies: ResMut<SolverBodies>,
     process: Res<Process>,
     mut tally: ResMut<StepTally>,
 ) {
     let dt = process.dt;
     let s = process.mass_scaling;
-    let mut bad = None;
+    let b = &mut *bodies;
+    let update = |(x, v): (&mut Vec3, &mut Vec3), (f, m): (&Vec3, &f64)| -> bool {
+        let vn = *v + f * (dt / (m * s));
+        let xn = *x + vn * dt;
+        *v = vn;
+        *x = xn;
+        xn.x.is_finite() && xn.y.is_finite() && xn.z.is_finite()
+    };
+    let bad = if rayon::current_num_threads() > 1 && b.x.len() >= 8192 {
+        use rayon::prelude::*;
+        b.x.par_iter_mut()
+            .zip(b.v.par_iter_mut())
+            .zip(b.f.par_iter().zip(b.m.par_iter()))
+            .enumerate()
+            .filter_map(|(i, (xv, fm))| (!update(xv, fm)).then_some(i))
+            .min()
+    } else {
+        let mut bad = None;
+        for (i, (xv, fm)) in b
+            .x
+            .iter_mut()
+            .zip(b.v.iter_mut())
+            .zip(b.f.iter().zip(b.m.iter()))
+            .enumerate()
+        {
+            if !update(xv, fm) && bad.is_none() {
+                bad = Some(i);
+            }
+        }
+        bad
+    };
     for (idx, mut x, mut v, mut f) in &mut q {
         let i = idx.0 as usize;
-        let fi = bodies.f[i];
-        let vn = v.0 + fi * (dt / (bodies.m[i] * s));
-        let xn = x.0 + vn * dt;
-        if !(xn.x.is_finite() && xn.y.is_finite() && xn.z.is_finite()) && bad.is_none() {
-            bad = Some(i);
-        }
-        v.0 = vn;
-        x.0 = xn;
-        f.0 = fi;
+        x.0 = b.x[i];
+        v.0 = b.v[i];
+        f.0 = b.f[i];
     }
     if bad.is_some() {
         tally.non_finite = bad;
