@@ -99,5 +99,86 @@ fn kernels(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, kernels);
+/// What a scene skips when it does not need it: the die wall pass (not run in a periodic box)
+/// and the measurement pass (stresses, run only in steps that record), each against the pair
+/// loop of the same packing.
+fn skipped_work(c: &mut Criterion) {
+    use sinterdem::forces::{DieGeometry, SolverBodies, pair_forces};
+    use sinterdem::neighbour::PeriodicSpace;
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/bench/data/dense_1751.csv"
+    ))
+    .unwrap();
+    let side: f64 = text
+        .lines()
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .nth(4)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new("dense.csv")).unwrap();
+    let bodies = SolverBodies {
+        x: p.iter().map(|q| q.position).collect(),
+        v: p.iter().map(|q| q.velocity).collect(),
+        f: vec![Vec3::zeros(); p.len()],
+        r: p.iter().map(|q| q.radius).collect(),
+        m: p.iter().map(|q| 5910.0 * 4.19 * q.radius.powi(3)).collect(),
+    };
+    let mut list = ContactList::default();
+    let mut verlet = VerletList::new(2.8e-6);
+    let l = Vec3::repeat(side);
+    verlet.rebuild(&bodies.x, &bodies.r, &bodies.m, Some(l), &mut list);
+    let m = material();
+    let kv = KelvinVoigt::new(&LawContext {
+        material: &m,
+        temperature: 293.15,
+    });
+    let space = PeriodicSpace::new(l);
+    let mut f = vec![Vec3::zeros(); bodies.x.len()];
+    c.bench_function("pair loop (kelvin_voigt): 1751 particles", |b| {
+        b.iter(|| {
+            black_box(pair_forces::<KelvinVoigt, PeriodicSpace, true>(
+                &kv, &space, &bodies, &mut f, &mut list, 1.0, 3e-9,
+            ))
+        })
+    });
+    // the same particles in a die that just holds them: every particle is checked against
+    // the three walls
+    let die = DieGeometry {
+        radius: side,
+        top: side,
+        top_velocity: 0.0,
+    };
+    let mut shifted = bodies.clone();
+    for x in shifted.x.iter_mut() {
+        *x -= Vec3::new(0.5 * side, 0.5 * side, 0.0);
+    }
+    c.bench_function("die wall pass: 1751 particles", |b| {
+        b.iter(|| {
+            black_box(sinterdem::forces::die_wall_forces(
+                &die, &kv, &shifted, &mut f, 1.0,
+            ))
+        })
+    });
+    c.bench_function(
+        "measurement pass (eq. 23-25, fields): 1751 particles",
+        |b| {
+            b.iter(|| {
+                let res = sinterdem::measure::stresses(&space, &bodies, &list, None, 1.0, 1e4);
+                black_box(sinterdem::measure::fields(
+                    sinterdem::measure::FieldGeometry::Box { size: l },
+                    8,
+                    4,
+                    &bodies,
+                    &res,
+                ))
+            })
+        },
+    );
+}
+
+criterion_group!(benches, kernels, skipped_work);
 criterion_main!(benches);

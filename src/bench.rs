@@ -189,7 +189,9 @@ pub fn vary(
             failure,
         });
     }
-    let ok: Vec<usize> = (0..out.len()).filter(|&k| out[k].failure.is_none()).collect();
+    let ok: Vec<usize> = (0..out.len())
+        .filter(|&k| out[k].failure.is_none())
+        .collect();
     let Some(&reference) = ok
         .iter()
         .max_by(|&&a, &&b| out[a].particle_steps.total_cmp(&out[b].particle_steps))
@@ -248,12 +250,7 @@ pub fn table(path: &str, results: &[VariantResult]) -> String {
             continue;
         }
         let next = match r.step_errors {
-            Some((d, a, rr)) => format!(
-                "{:>11.2e} {:>9.3}% {:>9.3}%",
-                d,
-                100.0 * a,
-                100.0 * rr
-            ),
+            Some((d, a, rr)) => format!("{:>11.2e} {:>9.3}% {:>9.3}%", d, 100.0 * a, 100.0 * rr),
             None => format!("{:>11} {:>10} {:>10}", "—", "—", "—"),
         };
         let _ = writeln!(

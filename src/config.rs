@@ -260,7 +260,9 @@ impl MassScaling {
             MassScaling::Fixed(s) => s,
             MassScaling::Auto { period_fraction } => {
                 if duration > 0.0 && period_at_one > 0.0 {
-                    (period_fraction * duration / period_at_one).powi(2).max(1.0)
+                    (period_fraction * duration / period_at_one)
+                        .powi(2)
+                        .max(1.0)
                 } else {
                     1.0
                 }

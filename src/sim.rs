@@ -327,8 +327,9 @@ impl Simulation {
             };
             let phase_duration = ph.spec().map_or(0.0, |s| s.duration);
             let mass_scaling = integ.mass_scaling.resolve(phase_duration, period_at_one);
-            let (dt, critical) = choose_time_step(&integ.time_step, mass_scaling, m_min, &p.material)
-                .map_err(|m| field_err(&field, m))?;
+            let (dt, critical) =
+                choose_time_step(&integ.time_step, mass_scaling, m_min, &p.material)
+                    .map_err(|m| field_err(&field, m))?;
             let (steps, duration, dt) = match ph.spec() {
                 Some(s) if s.duration > 0.0 => {
                     let steps = (s.duration / dt - 1e-9).ceil().max(1.0) as u64;

@@ -343,12 +343,11 @@ fn integrate(
             .min()
     } else {
         let mut bad = None;
-        for (i, (xv, fm)) in b
-            .x
-            .iter_mut()
-            .zip(b.v.iter_mut())
-            .zip(b.f.iter().zip(b.m.iter()))
-            .enumerate()
+        for (i, (xv, fm)) in
+            b.x.iter_mut()
+                .zip(b.v.iter_mut())
+                .zip(b.f.iter().zip(b.m.iter()))
+                .enumerate()
         {
             if !update(xv, fm) && bad.is_none() {
                 bad = Some(i);

@@ -176,3 +176,43 @@ fn below_the_sintering_onset_no_contact_uses_the_sintering_law() {
         }
     }
 }
+
+#[test]
+fn auto_mass_scaling_gives_each_phase_the_same_period_fraction_of_its_duration() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
+    let auto = |f: f64| {
+        let loaded = load_pipeline(
+            &path,
+            &[format!(
+                "integrator.mass_scaling=Auto(period_fraction: {f})"
+            )],
+        )
+        .unwrap();
+        Simulation::new(&loaded).unwrap().plans
+    };
+    let plans = auto(0.004);
+    // phases: filling, compaction 20 s, compaction 10 s, unloading 10 s
+    assert_eq!(plans[0].mass_scaling, 1.0, "the fill does not depend on S");
+    let ratio = plans[1].mass_scaling / plans[2].mass_scaling;
+    assert!((ratio - 4.0).abs() < 1e-9, "S ∝ duration²: {ratio}");
+    assert_eq!(plans[2].mass_scaling, plans[3].mass_scaling);
+    // the same number of steps in every phase: Δt ∝ √S ∝ duration
+    assert!(plans[1].steps.abs_diff(plans[2].steps) <= 1);
+    // ten times the period fraction is a hundred times the mass scaling
+    let coarse = auto(0.04);
+    let r = coarse[1].mass_scaling / plans[1].mass_scaling;
+    assert!((r - 100.0).abs() < 1e-6, "{r}");
+    // and the run presses to the applied pressure
+    let loaded = load_pipeline(
+        &path,
+        &["integrator.mass_scaling=Auto(period_fraction: 0.004)".to_string()],
+    )
+    .unwrap();
+    let (_, summary) = run(&loaded);
+    let hold = &summary.phases[2].last;
+    assert!(
+        (hold.punch_stress / 30e6 - 1.0).abs() < 0.02,
+        "{}",
+        hold.punch_stress
+    );
+}
