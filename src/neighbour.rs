@@ -137,6 +137,10 @@ pub struct VerletList {
     cell_fill: Vec<u32>,
     #[serde(skip)]
     chunk_pairs: Vec<Vec<(u32, u32)>>,
+    #[serde(skip)]
+    cell_x: Vec<Vec3>,
+    #[serde(skip)]
+    cell_r: Vec<f64>,
 }
 
 impl VerletList {
@@ -152,6 +156,8 @@ impl VerletList {
             cell_of: Vec::new(),
             cell_fill: Vec::new(),
             chunk_pairs: Vec::new(),
+            cell_x: Vec::new(),
+            cell_r: Vec::new(),
         }
     }
 
@@ -282,8 +288,16 @@ impl VerletList {
             }
             (out, m)
         };
+        // positions and radii in cell order: the scan reads each neighbour cell contiguously
+        self.cell_x.clear();
+        self.cell_x
+            .extend(self.cell_items.iter().map(|&j| x[j as usize]));
+        self.cell_r.clear();
+        self.cell_r
+            .extend(self.cell_items.iter().map(|&j| r[j as usize]));
         let space = periodic.map(PeriodicSpace::new);
         let (cell_start, cell_items, skin) = (&self.cell_start, &self.cell_items, self.skin);
+        let (cell_x, cell_r) = (&self.cell_x, &self.cell_r);
         // the pairs (i, j > i) of particles i in chunk `c`, each row sorted by j
         let scan = |c: usize, out: &mut Vec<(u32, u32)>| {
             out.clear();
@@ -300,15 +314,19 @@ impl VerletList {
                         for &cz in &oz[..mz] {
                             let cc = (cx * dims[1] + cy) * dims[2] + cz;
                             let (a, b) = (cell_start[cc] as usize, cell_start[cc + 1] as usize);
-                            for &j in &cell_items[a..b] {
+                            for ((&j, xj), rj) in cell_items[a..b]
+                                .iter()
+                                .zip(&cell_x[a..b])
+                                .zip(&cell_r[a..b])
+                            {
                                 if (j as usize) <= i {
                                     continue;
                                 }
                                 let d = match &space {
-                                    Some(s) => s.delta(p, &x[j as usize]),
-                                    None => x[j as usize] - p,
+                                    Some(s) => s.delta(p, xj),
+                                    None => xj - p,
                                 };
-                                let cut = cut_i + r[j as usize];
+                                let cut = cut_i + rj;
                                 if d.norm_squared() < cut * cut {
                                     out.push((i as u32, j));
                                 }
