@@ -114,6 +114,10 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     );
     let (x, v, r) = (&bodies.x[..], &bodies.v[..], &bodies.r[..]);
     let sqrt_s = mass_scaling.sqrt();
+    let parallel = rayon::current_num_threads() > 1 && contacts.pairs.len() >= 2 * PAIRS_PER_TASK;
+    if parallel && contacts.row_start.len() != n + 1 {
+        contacts.index_rows_and_columns(n);
+    }
     let ContactList {
         pairs,
         state,
@@ -129,10 +133,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         contacts: t.contacts + u.contacts,
         max_relative_overlap: t.max_relative_overlap.max(u.max_relative_overlap),
     };
-    if rayon::current_num_threads() > 1
-        && pairs.len() >= 2 * PAIRS_PER_TASK
-        && row_start.len() == n + 1
-    {
+    if parallel {
         use rayon::prelude::*;
         pair_force.resize(pairs.len(), Vec3::zeros());
         let tally = pairs

@@ -168,15 +168,25 @@ impl VerletList {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
-        let moved = |(a, b): (&Vec3, &Vec3)| match periodic {
-            Some(p) => p.image(a - b).norm_squared() > limit,
-            None => (a - b).norm_squared() > limit,
-        };
-        if rayon::current_num_threads() > 1 && x.len() >= 8192 {
-            use rayon::prelude::*;
-            x.par_iter().zip(&self.reference).any(moved)
-        } else {
-            x.iter().zip(&self.reference).any(moved)
+        let parallel = rayon::current_num_threads() > 1 && x.len() >= 8192;
+        use rayon::prelude::*;
+        match (periodic, parallel) {
+            (Some(p), false) => x
+                .iter()
+                .zip(&self.reference)
+                .any(|(a, b)| p.image(a - b).norm_squared() > limit),
+            (None, false) => x
+                .iter()
+                .zip(&self.reference)
+                .any(|(a, b)| (a - b).norm_squared() > limit),
+            (Some(p), true) => x
+                .par_iter()
+                .zip(&self.reference)
+                .any(|(a, b)| p.image(a - b).norm_squared() > limit),
+            (None, true) => x
+                .par_iter()
+                .zip(&self.reference)
+                .any(|(a, b)| (a - b).norm_squared() > limit),
         }
     }
 
@@ -298,10 +308,10 @@ impl VerletList {
         let space = periodic.map(PeriodicSpace::new);
         let (cell_start, cell_items, skin) = (&self.cell_start, &self.cell_items, self.skin);
         let (cell_x, cell_r) = (&self.cell_x, &self.cell_r);
-        // the pairs (i, j > i) of particles i in chunk `c`, each row sorted by j
-        let scan = |c: usize, out: &mut Vec<(u32, u32)>| {
+        // the pairs (i, j > i) of the particles i in `range`, each row sorted by j
+        let scan = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
             out.clear();
-            for i in c * REBUILD_CHUNK..n.min((c + 1) * REBUILD_CHUNK) {
+            for i in range {
                 let seg = out.len();
                 let p = &x[i];
                 let cut_i = r[i] + skin;
@@ -347,14 +357,12 @@ impl VerletList {
             chunk_pairs[..chunks]
                 .par_iter_mut()
                 .enumerate()
-                .for_each(|(c, out)| scan(c, out));
-        } else {
-            for (c, out) in chunk_pairs[..chunks].iter_mut().enumerate() {
-                scan(c, out);
+                .for_each(|(c, out)| scan(c * REBUILD_CHUNK..n.min((c + 1) * REBUILD_CHUNK), out));
+            for out in &chunk_pairs[..chunks] {
+                contacts.new_pairs.extend_from_slice(out);
             }
-        }
-        for out in &chunk_pairs[..chunks] {
-            contacts.new_pairs.extend_from_slice(out);
+        } else {
+            scan(0..n, &mut contacts.new_pairs);
         }
         self.chunk_pairs = chunk_pairs;
         // carry history over by merging the two sorted lists
@@ -381,7 +389,8 @@ impl VerletList {
                 let (a, b) = (m[i as usize], m[j as usize]);
                 (a * b / (a + b)).sqrt()
             }));
-        contacts.index_rows_and_columns(n);
+        // the row and column indices are built by the parallel force pass when it needs them
+        contacts.row_start.clear();
         contacts.built_for = n;
     }
 }

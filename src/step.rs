@@ -314,52 +314,56 @@ pub fn external_forces(
     }
 }
 
-/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt` (in parallel on the solver
-/// view when there are threads: each particle's update is independent), then copied into the
-/// particles' components.
+/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt`, into the particles' components
+/// (the solver view keeps the step's start). With threads, the updates are computed in
+/// parallel into scratch arrays and then copied: the same arithmetic, so the same bits.
 fn integrate(
     mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
-    mut bodies: ResMut<SolverBodies>,
+    bodies: Res<SolverBodies>,
     process: Res<Process>,
     mut tally: ResMut<StepTally>,
+    mut scratch: Local<(Vec<Vec3>, Vec<Vec3>)>,
 ) {
     let dt = process.dt;
     let s = process.mass_scaling;
-    let b = &mut *bodies;
-    let update = |(x, v): (&mut Vec3, &mut Vec3), (f, m): (&Vec3, &f64)| -> bool {
-        let vn = *v + f * (dt / (m * s));
-        let xn = *x + vn * dt;
-        *v = vn;
-        *x = xn;
-        xn.x.is_finite() && xn.y.is_finite() && xn.z.is_finite()
+    let b = &*bodies;
+    let update = |x: &Vec3, v: &Vec3, f: &Vec3, m: f64| -> (Vec3, Vec3) {
+        let vn = v + f * (dt / (m * s));
+        (x + vn * dt, vn)
     };
-    let bad = if rayon::current_num_threads() > 1 && b.x.len() >= 8192 {
+    let finite = |x: &Vec3| x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
+    let mut bad = None;
+    if rayon::current_num_threads() > 1 && b.x.len() >= 8192 {
         use rayon::prelude::*;
-        b.x.par_iter_mut()
-            .zip(b.v.par_iter_mut())
-            .zip(b.f.par_iter().zip(b.m.par_iter()))
+        let (xs, vs) = &mut *scratch;
+        xs.resize(b.x.len(), Vec3::zeros());
+        vs.resize(b.x.len(), Vec3::zeros());
+        bad = xs
+            .par_iter_mut()
+            .zip(vs.par_iter_mut())
             .enumerate()
-            .filter_map(|(i, (xv, fm))| (!update(xv, fm)).then_some(i))
-            .min()
-    } else {
-        let mut bad = None;
-        for (i, (xv, fm)) in
-            b.x.iter_mut()
-                .zip(b.v.iter_mut())
-                .zip(b.f.iter().zip(b.m.iter()))
-                .enumerate()
-        {
-            if !update(xv, fm) && bad.is_none() {
-                bad = Some(i);
-            }
+            .filter_map(|(i, (xn, vn))| {
+                (*xn, *vn) = update(&b.x[i], &b.v[i], &b.f[i], b.m[i]);
+                (!finite(xn)).then_some(i)
+            })
+            .min();
+        for (idx, mut x, mut v, mut f) in &mut q {
+            let i = idx.0 as usize;
+            x.0 = xs[i];
+            v.0 = vs[i];
+            f.0 = b.f[i];
         }
-        bad
-    };
-    for (idx, mut x, mut v, mut f) in &mut q {
-        let i = idx.0 as usize;
-        x.0 = b.x[i];
-        v.0 = b.v[i];
-        f.0 = b.f[i];
+    } else {
+        for (idx, mut x, mut v, mut f) in &mut q {
+            let i = idx.0 as usize;
+            let (xn, vn) = update(&x.0, &v.0, &b.f[i], b.m[i]);
+            if !finite(&xn) {
+                bad = Some(bad.map_or(i, |b: usize| b.min(i)));
+            }
+            x.0 = xn;
+            v.0 = vn;
+            f.0 = b.f[i];
+        }
     }
     if bad.is_some() {
         tally.non_finite = bad;
