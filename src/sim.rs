@@ -444,8 +444,17 @@ impl Simulation {
                 process.phase.as_mut().unwrap().pressure.1 = p0;
             }
             process.dt = plan.dt;
-            process.mass_scaling = plan.mass_scaling;
+            let previous = std::mem::replace(&mut process.mass_scaling, plan.mass_scaling);
             process.gravity = spec.and_then(|s| s.gravity);
+            // a phase with another mass scaling: the inertia m·S changes at once; the particles
+            // keep their momentum (v ← v S_old/S_new), as a body whose mass is increased at
+            // rest does, so a heavier phase does not start with a burst of kinetic energy
+            if k > 0 && previous != plan.mass_scaling {
+                let factor = previous / plan.mass_scaling;
+                for mut v in world.query::<&mut Velocity>().iter_mut(world) {
+                    v.0 *= factor;
+                }
+            }
         }
         if let Phase::Filling { method, .. } = ph {
             self.begin_filling(method, &plan);
