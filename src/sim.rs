@@ -800,8 +800,11 @@ impl Simulation {
             };
             let period_ratio = self.column_period() / plan.duration.max(f64::MIN_POSITIVE);
             if plan.name != "filling" && plan.duration > 0.0 {
+                // calibrated on the NiAl study of docs/performance.md: at a typical ratio of
+                // 1e-2 the stresses differ from a run with 10× less mass scaling by ≤ 1.2 % of
+                // the load; the warning starts at three times that
                 let typical = median_energy_ratio(energies);
-                if typical > 1e-2 {
+                if typical > 3e-2 {
                     warnings.push(format!(
                         "not quasi-static: the kinetic energy is typically {:.1e} of the elastic energy; lower the mass scaling",
                         typical
