@@ -76,15 +76,7 @@ fn kernels(c: &mut Criterion) {
         "/bench/data/dense_1751.csv"
     ))
     .unwrap();
-    let side: f64 = text
-        .lines()
-        .next()
-        .unwrap()
-        .split_whitespace()
-        .nth(4)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let side = sinterdem::powder::periodic_side(&text).expect("the packing states its box");
     let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new("dense.csv")).unwrap();
     let x: Vec<Vec3> = p.iter().map(|q| q.position).collect();
     let r: Vec<f64> = p.iter().map(|q| q.radius).collect();
@@ -110,15 +102,7 @@ fn skipped_work(c: &mut Criterion) {
         "/bench/data/dense_1751.csv"
     ))
     .unwrap();
-    let side: f64 = text
-        .lines()
-        .next()
-        .unwrap()
-        .split_whitespace()
-        .nth(4)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let side = sinterdem::powder::periodic_side(&text).expect("the packing states its box");
     let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new("dense.csv")).unwrap();
     let bodies = SolverBodies {
         x: p.iter().map(|q| q.position).collect(),

@@ -261,6 +261,15 @@ pub fn read_packing_csv(path: &Path) -> Result<Vec<ParticleInit>, InputError> {
     parse_packing_csv(&text, path)
 }
 
+/// The periodic cube side stated in a packing's first comment line, as the benchmark packings
+/// of `bench/CASE.md` write it (`# periodic cube side 0.000175 m, …`), m.
+pub fn periodic_side(text: &str) -> Option<f64> {
+    let first = text.lines().next()?;
+    let rest = first.strip_prefix('#')?.trim();
+    let rest = rest.strip_prefix("periodic cube side")?;
+    rest.split_whitespace().next()?.parse().ok()
+}
+
 /// Parse packing CSV text (see [`read_packing_csv`]); `path` names it in messages.
 pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, InputError> {
     let mut header: Option<Vec<String>> = None;

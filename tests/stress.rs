@@ -73,15 +73,7 @@ fn dense_periodic(zeta: f64, duration: f64) -> Simulation {
         "/bench/data/dense_1751.csv"
     ))
     .unwrap();
-    let side: f64 = first
-        .lines()
-        .next()
-        .unwrap()
-        .split_whitespace()
-        .nth(4)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let side = sinterdem::powder::periodic_side(&first).expect("the packing states its box");
     let text = format!(
         "Pipeline(name: \"dense\", material: Material(name: \"bench\", density: 5910.0, contact_stiffness: 1.0e4, \
            damping_ratio: {zeta}), \
