@@ -67,17 +67,20 @@ fn law<L: ContactLaw>(c: &mut Criterion, name: &str) {
     });
 }
 
+/// The 1751-particle benchmark packing of `bench/CASE.md` and its periodic box side, m.
+fn dense_1751() -> (Vec<sinterdem::powder::ParticleInit>, f64) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/bench/data/dense_1751.csv");
+    let text = std::fs::read_to_string(path).unwrap();
+    let side = sinterdem::powder::periodic_side(&text).expect("the packing states its box");
+    let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new(path)).unwrap();
+    (p, side)
+}
+
 fn kernels(c: &mut Criterion) {
     law::<KelvinVoigt>(c, "kelvin_voigt");
     law::<Sintering>(c, "sintering");
     // neighbour search on the benchmark packing
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/bench/data/dense_1751.csv"
-    ))
-    .unwrap();
-    let side = sinterdem::powder::periodic_side(&text).expect("the packing states its box");
-    let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new("dense.csv")).unwrap();
+    let (p, side) = dense_1751();
     let x: Vec<Vec3> = p.iter().map(|q| q.position).collect();
     let r: Vec<f64> = p.iter().map(|q| q.radius).collect();
     let m: Vec<f64> = r.iter().map(|r| 5910.0 * 4.19 * r * r * r).collect();
@@ -97,13 +100,7 @@ fn kernels(c: &mut Criterion) {
 fn skipped_work(c: &mut Criterion) {
     use sinterdem::forces::{DieGeometry, SolverBodies, pair_forces};
     use sinterdem::neighbour::PeriodicSpace;
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/bench/data/dense_1751.csv"
-    ))
-    .unwrap();
-    let side = sinterdem::powder::periodic_side(&text).expect("the packing states its box");
-    let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new("dense.csv")).unwrap();
+    let (p, side) = dense_1751();
     let bodies = SolverBodies {
         x: p.iter().map(|q| q.position).collect(),
         v: p.iter().map(|q| q.velocity).collect(),

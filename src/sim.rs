@@ -118,7 +118,16 @@ pub struct Simulation {
     loaded: LoadedPipeline,
     pending_cursor: Option<RunCursor>,
     last_checkpoint: Instant,
+    // kept so that the energy check of every safe point allocates nothing
+    speed_query: Option<QueryState<SpeedItems>>,
 }
+
+type SpeedItems = (
+    &'static ParticleIndex,
+    &'static Velocity,
+    &'static Mass,
+    &'static Radius,
+);
 
 /// Steps between two safe points (signal, checkpoint and energy-growth checks).
 pub const SAFE_POINT_EVERY: u64 = 32;
@@ -403,6 +412,7 @@ impl Simulation {
             loaded: loaded.clone(),
             pending_cursor: None,
             last_checkpoint: Instant::now(),
+            speed_query: None,
         })
     }
 
@@ -950,13 +960,14 @@ impl Simulation {
     /// the solver view copies at every step), and its particle.
     fn fastest_particle(&mut self) -> (f64, usize) {
         let world = self.app.world_mut();
+        let query = self
+            .speed_query
+            .get_or_insert_with(|| world.query::<SpeedItems>());
+        let world = self.app.world();
         let s = world.resource::<Process>().mass_scaling;
         let k = world.resource::<MaterialRes>().0.contact_stiffness;
         let (mut worst, mut at) = (0.0f64, 0usize);
-        for (i, v, m, r) in world
-            .query::<(&ParticleIndex, &Velocity, &Mass, &Radius)>()
-            .iter(world)
-        {
+        for (i, v, m, r) in query.iter(world) {
             let ratio = m.0 * s * v.0.norm_squared() / (k * 0.25 * r.0 * r.0);
             if ratio > worst {
                 (worst, at) = (ratio, i.0 as usize);
