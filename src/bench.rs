@@ -1,7 +1,7 @@
 //! `sinterdem bench`: the kernel's cost per particle-step, and run time against error.
 //!
 //! * `sinterdem bench FILE.ron [--steps M]` times M steps of the first phase after 100 untimed
-//!   ones and prints nanoseconds per particle-step (single thread).
+//!   ones and prints nanoseconds per particle-step (on the `--threads` pool, default 1).
 //! * `sinterdem bench FILE.ron --vary PATH=V1,V2,…` runs every variant, measures its wall time
 //!   and its error against the most accurate variant (the one with the most particle-steps):
 //!   the largest absolute difference of the relative-density curve, and the root-mean-square

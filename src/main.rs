@@ -206,12 +206,18 @@ fn command(cli: Cli) -> ExitCode {
                     drop(sim);
                     let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
                     println!(
-                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step (single thread), {} contacts, {} Verlet rebuilds, peak memory {} bytes per particle",
+                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts, {} Verlet rebuilds, peak memory {} bytes per particle",
                         loaded.pipeline.name,
                         t.particles,
                         t.steps,
                         t.seconds,
                         t.ns_per_particle_step,
+                        rayon::current_num_threads(),
+                        if rayon::current_num_threads() == 1 {
+                            ""
+                        } else {
+                            "s"
+                        },
                         t.contacts,
                         t.rebuilds,
                         t.bytes_per_particle
