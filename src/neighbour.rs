@@ -113,6 +113,18 @@ pub struct ContactList {
     new_cursor: Vec<u32>,
 }
 
+/// Whether some `x[i]` lies farther than `√limit` from `reference[i]` in `space` (monomorphised
+/// per space, so the per-particle test has no branch on the container).
+fn moved_beyond<S: Space>(space: &S, x: &[Vec3], reference: &[Vec3], limit: f64) -> bool {
+    let moved = |(a, b): (&Vec3, &Vec3)| space.delta(b, a).norm_squared() > limit;
+    if rayon::current_num_threads() > 1 && x.len() >= 8192 {
+        use rayon::prelude::*;
+        x.par_iter().zip(reference).any(moved)
+    } else {
+        x.iter().zip(reference).any(moved)
+    }
+}
+
 /// Particles per task of a Verlet rebuild.
 pub const REBUILD_CHUNK: usize = 512;
 
@@ -168,25 +180,9 @@ impl VerletList {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
-        let parallel = rayon::current_num_threads() > 1 && x.len() >= 8192;
-        use rayon::prelude::*;
-        match (periodic, parallel) {
-            (Some(p), false) => x
-                .iter()
-                .zip(&self.reference)
-                .any(|(a, b)| p.image(a - b).norm_squared() > limit),
-            (None, false) => x
-                .iter()
-                .zip(&self.reference)
-                .any(|(a, b)| (a - b).norm_squared() > limit),
-            (Some(p), true) => x
-                .par_iter()
-                .zip(&self.reference)
-                .any(|(a, b)| p.image(a - b).norm_squared() > limit),
-            (None, true) => x
-                .par_iter()
-                .zip(&self.reference)
-                .any(|(a, b)| (a - b).norm_squared() > limit),
+        match periodic {
+            Some(p) => moved_beyond(p, x, &self.reference, limit),
+            None => moved_beyond(&FreeSpace, x, &self.reference, limit),
         }
     }
 
