@@ -93,12 +93,16 @@ pub struct ContactList {
     /// Force on j of each pair at the last parallel evaluation (scratch; NaN when apart).
     #[serde(skip)]
     pub pair_force: Vec<Vec3>,
-    /// Pairs `row_start[i]..row_start[i + 1]` are particle i's pairs `(i, j)`, `j > i`.
+    /// Pairs `row_start[i]..row_start[i + 1]` are particle i's pairs `(i, j)`, `j > i`
+    /// (built by the parallel force pass when it needs them; empty otherwise).
+    #[serde(skip)]
     pub row_start: Vec<u32>,
     /// `col_pairs[col_start[j]..col_start[j + 1]]` are the indices of the pairs `(a, j)`, in
     /// increasing order.
+    #[serde(skip)]
     pub col_start: Vec<u32>,
     /// See `col_start`.
+    #[serde(skip)]
     pub col_pairs: Vec<u32>,
     /// √(m_i m_j / (m_i + m_j)) of each pair (unscaled masses), √kg.
     pub sqrt_reduced_mass: Vec<f64>,

@@ -994,10 +994,12 @@ impl Simulation {
                     process.time,
                     process.phase.as_ref().map_or("setup", |p| p.name),
                     if before > 0.0 {
-                        format!(
-                            ", {:.0}× more than {SAFE_POINT_EVERY} steps before",
-                            worst / before
-                        )
+                        let growth = worst / before;
+                        if growth < 1e3 {
+                            format!(", {growth:.0}× more than {SAFE_POINT_EVERY} steps before")
+                        } else {
+                            format!(", {growth:.1e}× more than {SAFE_POINT_EVERY} steps before")
+                        }
                     } else {
                         String::new()
                     },

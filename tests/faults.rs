@@ -9,27 +9,29 @@ use std::time::Duration;
 fn start(tag: &str) -> (Child, PathBuf) {
     let out = std::env::temp_dir().join(format!("sinterdem-fault-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
+    (spawn_run(&out, &[]), out)
+}
+
+/// `sinterdem run` of the small hot press with a sintering hold that never ends, into `out`.
+fn spawn_run(out: &Path, extra: &[&std::ffi::OsStr]) -> Child {
     let pipeline =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_hot_press.ron");
-    let child = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
-        .args([
-            "run",
-            pipeline.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ])
+    Command::new(env!("CARGO_BIN_EXE_sinterdem"))
+        .arg("run")
+        .arg(pipeline)
+        .args(["--quiet", "--out"])
+        .arg(out)
         .args([
             "--set",
             "record.mcap=true",
             "--set",
             "phases.3.duration=1e6",
         ])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
-    (child, out)
+        .unwrap()
 }
 
 fn wait_for_sintering(out: &Path) {
@@ -117,23 +119,7 @@ fn sigint_exits_130_leaving_a_checkpoint_that_resumes_the_run() {
     let stopped_at = rows(&out);
     // the resumed run starts with the samples before the checkpoint and goes on
     let again = out.join("resumed");
-    let pipeline =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_hot_press.ron");
-    let child = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
-        .args(["run", pipeline.to_str().unwrap(), "--quiet", "--out"])
-        .arg(&again)
-        .args([
-            "--set",
-            "record.mcap=true",
-            "--set",
-            "phases.3.duration=1e6",
-            "--resume",
-        ])
-        .arg(&checkpoint)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(&again, &["--resume".as_ref(), checkpoint.as_os_str()]);
     let mut went_on = false;
     for _ in 0..600 {
         if rows(&again) > stopped_at + 5 {

@@ -39,15 +39,26 @@ impl Progress for StopIn {
     }
 }
 
+/// Run `file` with `overrides` into `out`, from `resume` if given.
+fn run_with(
+    file: &str,
+    overrides: &[&str],
+    out: &Path,
+    resume: Option<PathBuf>,
+) -> Result<RunSummary, sinterdem::Error> {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = load_pipeline(&pipeline(file), &o)?;
+    let opts = RunOptions {
+        out_dir: out.to_path_buf(),
+        quiet: true,
+        resume,
+    };
+    run_pipeline(&loaded, &opts, &mut ())
+}
+
 fn uninterrupted(file: &str, tag: &str) -> (RunSummary, PathBuf) {
     let out = scratch(tag);
-    let loaded = load_pipeline(&pipeline(file), &[]).unwrap();
-    let opts = RunOptions {
-        out_dir: out.clone(),
-        quiet: true,
-        ..Default::default()
-    };
-    (run_pipeline(&loaded, &opts, &mut ()).unwrap(), out)
+    (run_with(file, &[], &out, None).unwrap(), out)
 }
 
 /// Stop `file` in `phase`, then resume it; returns the resumed summary and output directory.
@@ -129,17 +140,8 @@ fn a_run_resumed_during_the_fill_records_the_same_process_bit_for_bit() {
 #[test]
 fn a_periodic_checkpoint_resumes_to_the_same_end() {
     let out = scratch("periodic");
-    let loaded = load_pipeline(
-        &pipeline("small_die.ron"),
-        &["record.checkpoint_every=Steps(5000)".to_string()],
-    )
-    .unwrap();
-    let opts = RunOptions {
-        out_dir: out.clone(),
-        quiet: true,
-        ..Default::default()
-    };
-    let full = run_pipeline(&loaded, &opts, &mut ()).unwrap();
+    let every = ["record.checkpoint_every=Steps(5000)"];
+    let full = run_with("small_die.ron", &every, &out, None).unwrap();
     let checkpoint = out.join("small_die.checkpoint");
     let ck = sinterdem::checkpoint::read(&checkpoint).unwrap();
     let total: u64 = full.phases.iter().map(|p| p.steps).sum();
@@ -148,36 +150,33 @@ fn a_periodic_checkpoint_resumes_to_the_same_end() {
         "the last checkpoint is recent: step {} of {total}",
         ck.process.step
     );
-    let again = scratch("periodic-again");
-    let opts = RunOptions {
-        out_dir: again,
-        quiet: true,
-        resume: Some(checkpoint),
-    };
-    assert_same_run(&full, &run_pipeline(&loaded, &opts, &mut ()).unwrap());
+    let again = run_with(
+        "small_die.ron",
+        &every,
+        &scratch("periodic-again"),
+        Some(checkpoint),
+    );
+    assert_same_run(&full, &again.unwrap());
 }
 
 #[test]
 fn a_checkpoint_of_another_pipeline_is_refused() {
     let out = scratch("other");
-    let loaded = load_pipeline(
-        &pipeline("small_die.ron"),
-        &["record.checkpoint_every=Steps(20000)".to_string()],
+    run_with(
+        "small_die.ron",
+        &["record.checkpoint_every=Steps(20000)"],
+        &out,
+        None,
     )
     .unwrap();
-    let opts = RunOptions {
-        out_dir: out.clone(),
-        quiet: true,
-        ..Default::default()
-    };
-    run_pipeline(&loaded, &opts, &mut ()).unwrap();
-    let other = load_pipeline(&pipeline("small_die.ron"), &["seed=8".to_string()]).unwrap();
-    let opts = RunOptions {
-        out_dir: scratch("other-again"),
-        quiet: true,
-        resume: Some(out.join("small_die.checkpoint")),
-    };
-    let err = run_pipeline(&other, &opts, &mut ()).unwrap_err();
+    let checkpoint = out.join("small_die.checkpoint");
+    let err = run_with(
+        "small_die.ron",
+        &["seed=8"],
+        &scratch("other-again"),
+        Some(checkpoint),
+    )
+    .unwrap_err();
     assert_eq!(err.exit_code(), 2);
     assert!(err.to_string().contains("another pipeline"), "{err}");
 }
