@@ -115,7 +115,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     let (x, v, r) = (&bodies.x[..], &bodies.v[..], &bodies.r[..]);
     let sqrt_s = mass_scaling.sqrt();
     let parallel = rayon::current_num_threads() > 1 && contacts.pairs.len() >= 2 * PAIRS_PER_TASK;
-    if parallel && contacts.row_start.len() != n + 1 {
+    if parallel && (contacts.col_start.len() != n + 1 || contacts.row_start.len() != n + 1) {
         contacts.index_rows_and_columns(n);
     }
     let ContactList {

@@ -1,7 +1,8 @@
 //! Contact detection: a cell list builds a Verlet list of candidate pairs within
 //! `r_i + r_j + skin`; it is rebuilt only when some particle has moved more than half the skin
-//! since the last build. Pairs are kept sorted by `(i, j)` so that contact history carries over
-//! a rebuild by a merge, without hashing.
+//! since the last build. Pairs are kept sorted by `(i, j)`, so that the force loop sums in an
+//! order independent of how the cells were scanned, and contact history carries over a rebuild
+//! row by row, without hashing.
 
 use crate::contact::ContactState;
 use crate::math::Vec3;
@@ -94,11 +95,11 @@ pub struct ContactList {
     #[serde(skip)]
     pub pair_force: Vec<Vec3>,
     /// Pairs `row_start[i]..row_start[i + 1]` are particle i's pairs `(i, j)`, `j > i`
-    /// (built by the parallel force pass when it needs them; empty otherwise).
+    /// (built with the list; rebuilt after a checkpoint is read).
     #[serde(skip)]
     pub row_start: Vec<u32>,
     /// `col_pairs[col_start[j]..col_start[j + 1]]` are the indices of the pairs `(a, j)`, in
-    /// increasing order.
+    /// increasing order (built by the parallel force pass when it needs them; empty otherwise).
     #[serde(skip)]
     pub col_start: Vec<u32>,
     /// See `col_start`.
@@ -115,6 +116,8 @@ pub struct ContactList {
     new_state: Vec<ContactState>,
     #[serde(skip)]
     new_cursor: Vec<u32>,
+    #[serde(skip)]
+    new_row_start: Vec<u32>,
 }
 
 /// Whether some `x[i]` lies farther than `√limit` from `reference[i]` in `space` (monomorphised
@@ -126,6 +129,100 @@ fn moved_beyond<S: Space>(space: &S, x: &[Vec3], reference: &[Vec3], limit: f64)
         x.par_iter().zip(reference).any(moved)
     } else {
         x.iter().zip(reference).any(moved)
+    }
+}
+
+/// The cell grid of one rebuild, with positions and radii in cell order.
+struct Grid<'a> {
+    dims: [usize; 3],
+    periodic: bool,
+    /// Whether images come from the cell shifts (else the space's minimum image, pair by pair).
+    shifts: bool,
+    size: Vec3,
+    start: &'a [u32],
+    items: &'a [u32],
+    x: &'a [Vec3],
+    r: &'a [f64],
+    skin: f64,
+}
+
+impl Grid<'_> {
+    /// The neighbour cells of cell `c` with a larger index, each once, with the shift that
+    /// brings the cell's particles to their image next to `c` (a half stencil: every pair of
+    /// neighbouring cells is visited once, from its lower cell). Every periodic axis has at
+    /// least three cells (see [`Grid::scan`]), so a neighbour cell has a single image.
+    #[inline]
+    fn upper_neighbours(&self, c: usize, out: &mut [(usize, Vec3); 26]) -> usize {
+        let [_, dy, dz] = self.dims;
+        let at = [c / (dy * dz), (c / dz) % dy, c % dz];
+        // per axis: the neighbouring coordinates and their shifts, without duplicates
+        let axis = |k: usize| {
+            let d = self.dims[k] as isize;
+            let mut q = [(0usize, 0.0f64); 3];
+            let mut m = 0;
+            for o in [-1isize, 0, 1] {
+                let v = at[k] as isize + o;
+                let (v, shift) = if v < 0 {
+                    (v + d, -self.size[k])
+                } else if v >= d {
+                    (v - d, self.size[k])
+                } else {
+                    (v, 0.0)
+                };
+                if (self.periodic || shift == 0.0) && !q[..m].iter().any(|e| e.0 == v as usize) {
+                    q[m] = (v as usize, if self.shifts { shift } else { 0.0 });
+                    m += 1;
+                }
+            }
+            (q, m)
+        };
+        let ((qx, mx), (qy, my), (qz, mz)) = (axis(0), axis(1), axis(2));
+        let mut m = 0;
+        for &(x, sx) in &qx[..mx] {
+            for &(y, sy) in &qy[..my] {
+                for &(z, sz) in &qz[..mz] {
+                    let cc = (x * dy + y) * dz + z;
+                    if cc > c {
+                        out[m] = (cc, Vec3::new(sx, sy, sz));
+                        m += 1;
+                    }
+                }
+            }
+        }
+        m
+    }
+
+    /// The candidate pairs `(min, max)` of particle indices whose lower cell lies in `cells`.
+    /// A periodic box with an axis of fewer than three cells takes minimum images pair by pair
+    /// (`S = PeriodicSpace`); otherwise the images come from the cell shifts (`S = FreeSpace`).
+    fn scan<S: Space>(&self, space: &S, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
+        out.clear();
+        let mut near = [(0usize, Vec3::zeros()); 26];
+        for c in cells {
+            let (a0, a1) = (self.start[c] as usize, self.start[c + 1] as usize);
+            if a0 == a1 {
+                continue;
+            }
+            let m = self.upper_neighbours(c, &mut near);
+            for a in a0..a1 {
+                let (cut_a, ia) = (self.r[a] + self.skin, self.items[a]);
+                let mut visit = |xa: &Vec3, b0: usize, b1: usize| {
+                    for b in b0..b1 {
+                        let d = space.delta(xa, &self.x[b]);
+                        let cut = cut_a + self.r[b];
+                        if d.norm_squared() < cut * cut {
+                            let ib = self.items[b];
+                            out.push((ia.min(ib), ia.max(ib)));
+                        }
+                    }
+                };
+                visit(&self.x[a], a + 1, a1);
+                for &(cc, shift) in &near[..m] {
+                    let xa = self.x[a] - shift;
+                    visit(&xa, self.start[cc] as usize, self.start[cc + 1] as usize);
+                }
+            }
+        }
     }
 }
 
@@ -277,27 +374,6 @@ impl VerletList {
             self.cell_items[self.cell_fill[c as usize] as usize] = i as u32;
             self.cell_fill[c as usize] += 1;
         }
-        // neighbour cell offsets along each axis, without duplicates when an axis is short
-        let offsets = |k: usize, c: usize| -> ([usize; 3], usize) {
-            let d = dims[k];
-            let mut out = [0usize; 3];
-            let mut m = 0;
-            for o in [-1isize, 0, 1] {
-                let q = c as isize + o;
-                let q = if periodic.is_some() {
-                    q.rem_euclid(d as isize)
-                } else if q < 0 || q >= d as isize {
-                    continue;
-                } else {
-                    q
-                } as usize;
-                if !out[..m].contains(&q) {
-                    out[m] = q;
-                    m += 1;
-                }
-            }
-            (out, m)
-        };
         // positions and radii in cell order: the scan reads each neighbour cell contiguously
         self.cell_x.clear();
         self.cell_x
@@ -305,79 +381,101 @@ impl VerletList {
         self.cell_r.clear();
         self.cell_r
             .extend(self.cell_items.iter().map(|&j| r[j as usize]));
-        let space = periodic.map(PeriodicSpace::new);
-        let (cell_start, cell_items, skin) = (&self.cell_start, &self.cell_items, self.skin);
-        let (cell_x, cell_r) = (&self.cell_x, &self.cell_r);
-        // the pairs (i, j > i) of the particles i in `range`, each row sorted by j
-        let scan = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
-            out.clear();
-            for i in range {
-                let seg = out.len();
-                let p = &x[i];
-                let cut_i = r[i] + skin;
-                let c = [coord(p, 0), coord(p, 1), coord(p, 2)];
-                let (ox, mx) = offsets(0, c[0]);
-                let (oy, my) = offsets(1, c[1]);
-                let (oz, mz) = offsets(2, c[2]);
-                for &cx in &ox[..mx] {
-                    for &cy in &oy[..my] {
-                        for &cz in &oz[..mz] {
-                            let cc = (cx * dims[1] + cy) * dims[2] + cz;
-                            let (a, b) = (cell_start[cc] as usize, cell_start[cc + 1] as usize);
-                            for ((&j, xj), rj) in cell_items[a..b]
-                                .iter()
-                                .zip(&cell_x[a..b])
-                                .zip(&cell_r[a..b])
-                            {
-                                if (j as usize) <= i {
-                                    continue;
-                                }
-                                let d = match &space {
-                                    Some(s) => s.delta(p, xj),
-                                    None => xj - p,
-                                };
-                                let cut = cut_i + rj;
-                                if d.norm_squared() < cut * cut {
-                                    out.push((i as u32, j));
-                                }
-                            }
-                        }
-                    }
-                }
-                out[seg..].sort_unstable();
-            }
+        let grid = Grid {
+            dims,
+            periodic: periodic.is_some(),
+            shifts: periodic.is_none() || dims.iter().all(|&d| d >= 3),
+            size: ext,
+            start: &self.cell_start,
+            items: &self.cell_items,
+            x: &self.cell_x,
+            r: &self.cell_r,
+            skin: self.skin,
         };
-        // chunks of particles scanned in parallel tasks and joined in order: the list is the
-        // same for any number of threads
-        let chunks = n.div_ceil(REBUILD_CHUNK);
+        // cells scanned in chunks of about REBUILD_CHUNK particles, in parallel tasks joined in
+        // order: the list is the same for any number of threads
+        let cells_per_chunk = (ncell * REBUILD_CHUNK).div_ceil(n).max(1);
+        let chunks = ncell.div_ceil(cells_per_chunk);
         let mut chunk_pairs = std::mem::take(&mut self.chunk_pairs);
         chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
+        let scan = |c: usize, out: &mut Vec<(u32, u32)>| {
+            let cells = c * cells_per_chunk..ncell.min((c + 1) * cells_per_chunk);
+            match &periodic {
+                Some(l) if !grid.shifts => grid.scan(&PeriodicSpace::new(*l), cells, out),
+                _ => grid.scan(&FreeSpace, cells, out),
+            }
+        };
         if rayon::current_num_threads() > 1 && chunks > 1 {
             use rayon::prelude::*;
             chunk_pairs[..chunks]
                 .par_iter_mut()
                 .enumerate()
-                .for_each(|(c, out)| scan(c * REBUILD_CHUNK..n.min((c + 1) * REBUILD_CHUNK), out));
-            for out in &chunk_pairs[..chunks] {
-                contacts.new_pairs.extend_from_slice(out);
-            }
+                .for_each(|(c, out)| scan(c, out));
         } else {
-            scan(0..n, &mut contacts.new_pairs);
+            for (c, out) in chunk_pairs[..chunks].iter_mut().enumerate() {
+                scan(c, out);
+            }
+        }
+        // group the pairs by row i
+        let mut rows = std::mem::take(&mut contacts.new_row_start);
+        rows.clear();
+        rows.resize(n + 1, 0);
+        for out in &chunk_pairs[..chunks] {
+            for &(i, _) in out {
+                rows[i as usize + 1] += 1;
+            }
+        }
+        for p in 0..n {
+            rows[p + 1] += rows[p];
+        }
+        let cursor = &mut contacts.new_cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&rows[..n]);
+        contacts.new_pairs.resize(rows[n] as usize, (0, 0));
+        for out in &chunk_pairs[..chunks] {
+            for &(i, j) in out {
+                let c = &mut cursor[i as usize];
+                contacts.new_pairs[*c as usize] = (i, j);
+                *c += 1;
+            }
+        }
+        // rows sorted by j: the summation order of the force loop does not depend on the scan
+        for p in 0..n {
+            let row = &mut contacts.new_pairs[rows[p] as usize..rows[p + 1] as usize];
+            if row.len() > 1 {
+                row.sort_unstable();
+            }
         }
         self.chunk_pairs = chunk_pairs;
-        // carry history over by merging the two sorted lists
+        // carry history over, row by row (rows are a few pairs long)
+        let old_n = contacts.built_for;
+        if contacts.row_start.len() != old_n + 1
+            || contacts.row_start[old_n] as usize != contacts.pairs.len()
+        {
+            contacts.index_rows(old_n);
+        }
         contacts.new_state.clear();
-        let mut k = 0;
-        for &pair in &contacts.new_pairs {
-            while k < contacts.pairs.len() && contacts.pairs[k] < pair {
-                k += 1;
+        contacts
+            .new_state
+            .resize(contacts.new_pairs.len(), ContactState::default());
+        let (old_rows, old_pairs, old_state) =
+            (&contacts.row_start, &contacts.pairs, &contacts.state);
+        for p in 0..n.min(old_n) {
+            let old = old_rows[p] as usize..old_rows[p + 1] as usize;
+            if old.is_empty() {
+                continue;
             }
-            if k < contacts.pairs.len() && contacts.pairs[k] == pair {
-                contacts.new_state.push(contacts.state[k]);
-            } else {
-                contacts.new_state.push(ContactState::default());
+            let new = rows[p] as usize..rows[p + 1] as usize;
+            for (&(_, j), s) in contacts.new_pairs[new.clone()]
+                .iter()
+                .zip(&mut contacts.new_state[new])
+            {
+                if let Some(k) = old_pairs[old.clone()].iter().position(|q| q.1 == j) {
+                    *s = old_state[old.start + k];
+                }
             }
         }
+        contacts.new_row_start = std::mem::replace(&mut contacts.row_start, rows);
         std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
         std::mem::swap(&mut contacts.state, &mut contacts.new_state);
         contacts.force.clear();
@@ -389,25 +487,34 @@ impl VerletList {
                 let (a, b) = (m[i as usize], m[j as usize]);
                 (a * b / (a + b)).sqrt()
             }));
-        // the row and column indices are built by the parallel force pass when it needs them
-        contacts.row_start.clear();
+        // the column index is built by the parallel force pass when it needs it
+        contacts.col_start.clear();
         contacts.built_for = n;
     }
 }
 
 impl ContactList {
-    /// Build the row and column indices of the sorted pairs for `n` particles.
-    pub fn index_rows_and_columns(&mut self, n: usize) {
+    /// Build the row index of the pairs (grouped by row) for `n` particles.
+    pub fn index_rows(&mut self, n: usize) {
         self.row_start.clear();
         self.row_start.resize(n + 1, 0);
-        self.col_start.clear();
-        self.col_start.resize(n + 1, 0);
-        for &(i, j) in &self.pairs {
+        for &(i, _) in &self.pairs {
             self.row_start[i as usize + 1] += 1;
-            self.col_start[j as usize + 1] += 1;
         }
         for p in 0..n {
             self.row_start[p + 1] += self.row_start[p];
+        }
+    }
+
+    /// Build the row and column indices of the pairs for `n` particles.
+    pub fn index_rows_and_columns(&mut self, n: usize) {
+        self.index_rows(n);
+        self.col_start.clear();
+        self.col_start.resize(n + 1, 0);
+        for &(_, j) in &self.pairs {
+            self.col_start[j as usize + 1] += 1;
+        }
+        for p in 0..n {
             self.col_start[p + 1] += self.col_start[p];
         }
         self.col_pairs.clear();
@@ -450,26 +557,34 @@ mod tests {
         let mut g = crate::powder::rng(5);
         use rand::RngExt;
         let n = 400;
-        let l = Vec3::new(20.0, 14.0, 9.0);
-        let x: Vec<Vec3> = (0..n)
-            .map(|_| {
-                Vec3::new(
-                    g.random::<f64>() * l.x,
-                    g.random::<f64>() * l.y,
-                    g.random::<f64>() * l.z,
-                )
-            })
-            .collect();
-        let r: Vec<f64> = (0..n).map(|_| 0.5 + 0.5 * g.random::<f64>()).collect();
-        for periodic in [None, Some(l)] {
-            let mut v = VerletList::new(0.3);
-            let mut c = ContactList::default();
-            v.rebuild(&x, &r, &r, periodic, &mut c);
-            assert_eq!(
-                c.pairs,
-                brute(&x, &r, 0.3, periodic),
-                "periodic: {periodic:?}"
-            );
+        // 8 × 6 × 3 cells, then periodic axes of two cells and of one (the half stencil must
+        // still visit every pair of cells once)
+        for l in [
+            Vec3::new(20.0, 14.0, 9.0),
+            Vec3::new(20.0, 14.0, 5.0),
+            Vec3::new(20.0, 4.0, 5.0),
+        ] {
+            let x: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(
+                        g.random::<f64>() * l.x,
+                        g.random::<f64>() * l.y,
+                        g.random::<f64>() * l.z,
+                    )
+                })
+                .collect();
+            let r: Vec<f64> = (0..n).map(|_| 0.5 + 0.5 * g.random::<f64>()).collect();
+            for periodic in [None, Some(l)] {
+                let mut v = VerletList::new(0.3);
+                let mut c = ContactList::default();
+                v.rebuild(&x, &r, &r, periodic, &mut c);
+                assert_eq!(
+                    c.pairs,
+                    brute(&x, &r, 0.3, periodic),
+                    "box {l:?}, periodic: {}",
+                    periodic.is_some()
+                );
+            }
         }
     }
 
