@@ -12,7 +12,6 @@
 use crate::config::{LoadedPipeline, parse_pipeline};
 use crate::error::Error;
 use crate::measure::Sample;
-use crate::process::StepMode;
 use crate::sim::Simulation;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -49,18 +48,14 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
     let mut sim = Simulation::new(loaded)?;
     let n = sim.particle_count();
     sim.begin_phase(0);
-    for _ in 0..warm {
-        sim.step(StepMode::Advance);
-    }
+    sim.advance(warm);
     let builds0 = sim
         .app
         .world()
         .resource::<crate::neighbour::VerletList>()
         .builds;
     let t = Instant::now();
-    for _ in 0..steps {
-        sim.step(StepMode::Advance);
-    }
+    sim.advance(steps);
     let seconds = t.elapsed().as_secs_f64();
     let contacts = sim
         .app

@@ -1,4 +1,9 @@
-//! Particle components: the ECS is the source of truth for every particle's state.
+//! Particle components: the ECS holds every particle's state. Within a run of steps the solver
+//! advances its structure-of-arrays view ([`crate::forces::SolverBodies`], like Avian's solver
+//! bodies) and writes the positions, velocities and forces back into these components whenever
+//! they are read or edited: at every record, safe point, phase change and checkpoint, and after
+//! [`crate::sim::Simulation::step`]. What a system or a user edits in them is copied into the
+//! solver view at the start of the next step (change detection).
 
 use crate::math::{Mat3, Vec3};
 use bevy_ecs::prelude::*;

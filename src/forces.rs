@@ -4,11 +4,12 @@
 use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, ContactState, PairGeometry};
 use crate::math::Vec3;
-use crate::neighbour::ContactList;
 use crate::neighbour::Space;
+use crate::neighbour::{ContactList, PairBlocks};
 
-/// Structure-of-arrays view of the particles that the force loop reads (Avian's "solver
-/// bodies"): copied from the ECS components at the start of every step.
+/// Structure-of-arrays view of the particles that the solver advances (Avian's "solver
+/// bodies"): filled from the ECS components, written back to them at observation points (see
+/// [`crate::components`]).
 #[derive(bevy_ecs::prelude::Resource, Debug, Default, Clone)]
 pub struct SolverBodies {
     /// Positions, m.
@@ -31,12 +32,6 @@ pub struct PairTally {
     /// Largest overlap relative to the smaller radius (only when evaluating, `COMMIT = false`).
     pub max_relative_overlap: f64,
 }
-
-/// Candidate pairs per parallel task: big enough that a task outweighs its scheduling.
-pub const PAIRS_PER_TASK: usize = 4096;
-
-/// Particles per parallel task of the force gather.
-pub const PARTICLES_PER_TASK: usize = 1024;
 
 /// One candidate pair: `None` when apart (its history is reset when committing), else the unit
 /// normal from i to j, the normal force and the overlap over the smaller radius.
@@ -90,13 +85,164 @@ fn pair<L: ContactLaw, S: Space, const COMMIT: bool>(
     Some((nv, fn_, if COMMIT { 0.0 } else { g.overlap / g.r_min }))
 }
 
+/// What one block's pass needs besides its own slices.
+struct PairInput<'a, L, S> {
+    law: &'a L,
+    space: &'a S,
+    x: &'a [Vec3],
+    v: &'a [Vec3],
+    r: &'a [f64],
+    sqrt_s: f64,
+    dt: f64,
+}
+
+/// The slices of a run of consecutive blocks `first..first + count`.
+struct BlockRun<'a> {
+    first: usize,
+    count: usize,
+    pairs: &'a [(u32, u32)],
+    state: &'a mut [ContactState],
+    force: &'a mut [f64],
+    sqrt_reduced_mass: &'a [f64],
+    f: &'a mut [Vec3],
+    cross: &'a mut [Vec3],
+}
+
+/// The pairs of one block, in pair order: `f[i] −= F`, and `f[j] += F` when j is in the block,
+/// else F goes to the pair's cross slot.
+#[inline(always)]
+fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    base: usize,
+    end: usize,
+    run: BlockRun,
+) -> PairTally {
+    let mut t = PairTally::default();
+    let mut c = 0;
+    let BlockRun {
+        pairs,
+        state,
+        force,
+        sqrt_reduced_mass,
+        f,
+        cross,
+        ..
+    } = run;
+    for (((&(i, j), s), fk), &root_m) in pairs
+        .iter()
+        .zip(state.iter_mut())
+        .zip(force.iter_mut())
+        .zip(sqrt_reduced_mass)
+    {
+        let (i, j) = (i as usize, j as usize);
+        let fv = match pair::<L, S, COMMIT>(
+            inp.law,
+            inp.space,
+            inp.x,
+            inp.v,
+            inp.r,
+            (i, j),
+            s,
+            root_m,
+            inp.sqrt_s,
+            inp.dt,
+        ) {
+            None => {
+                *fk = 0.0;
+                Vec3::zeros()
+            }
+            Some((nv, fn_, ov)) => {
+                *fk = fn_;
+                t.contacts += 1;
+                t.max_relative_overlap = t.max_relative_overlap.max(ov);
+                nv * fn_
+            }
+        };
+        // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too
+        unsafe {
+            *f.get_unchecked_mut(i - base) -= fv;
+            if j < end {
+                *f.get_unchecked_mut(j - base) += fv;
+            } else {
+                *cross.get_unchecked_mut(c) = fv;
+                c += 1;
+            }
+        }
+    }
+    t
+}
+
+/// Run the blocks of `run`, halving it into two `rayon::join` tasks while `parallel`.
+fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    blocks: &PairBlocks,
+    n: usize,
+    run: BlockRun,
+    parallel: bool,
+) -> PairTally {
+    let size = blocks.size;
+    if run.count == 1 {
+        let base = run.first * size;
+        return block_pass::<L, S, COMMIT>(inp, base, (base + size).min(n), run);
+    }
+    let half = run.count / 2;
+    let mid = run.first + half;
+    let p0 = blocks.pair_start[run.first] as usize;
+    let (pm, c0, cm) = (
+        blocks.pair_start[mid] as usize - p0,
+        blocks.cross_start[run.first] as usize,
+        blocks.cross_start[mid] as usize,
+    );
+    let (pairs_a, pairs_b) = run.pairs.split_at(pm);
+    let (state_a, state_b) = run.state.split_at_mut(pm);
+    let (force_a, force_b) = run.force.split_at_mut(pm);
+    let (rm_a, rm_b) = run.sqrt_reduced_mass.split_at(pm);
+    let (f_a, f_b) = run.f.split_at_mut(half * size);
+    let (cross_a, cross_b) = run.cross.split_at_mut(cm - c0);
+    let a = BlockRun {
+        first: run.first,
+        count: half,
+        pairs: pairs_a,
+        state: state_a,
+        force: force_a,
+        sqrt_reduced_mass: rm_a,
+        f: f_a,
+        cross: cross_a,
+    };
+    let b = BlockRun {
+        first: mid,
+        count: run.count - half,
+        pairs: pairs_b,
+        state: state_b,
+        force: force_b,
+        sqrt_reduced_mass: rm_b,
+        f: f_b,
+        cross: cross_b,
+    };
+    let (ta, tb) = if parallel {
+        rayon::join(
+            || block_runs::<L, S, COMMIT>(inp, blocks, n, a, true),
+            || block_runs::<L, S, COMMIT>(inp, blocks, n, b, true),
+        )
+    } else {
+        (
+            block_runs::<L, S, COMMIT>(inp, blocks, n, a, false),
+            block_runs::<L, S, COMMIT>(inp, blocks, n, b, false),
+        )
+    };
+    PairTally {
+        contacts: ta.contacts + tb.contacts,
+        max_relative_overlap: ta.max_relative_overlap.max(tb.max_relative_overlap),
+    }
+}
+
 /// Particle–particle forces of every candidate pair, added into `f`.
 ///
-/// With more than one rayon thread the pairs are evaluated in parallel tasks of
-/// [`PAIRS_PER_TASK`] pairs that only write their own pair's force vector; then every particle
-/// gathers, in parallel, the forces of its pairs in pair order — first the pairs `(a, p)`,
-/// `a < p`, then its own row `(p, b)` — which are the operations of the serial loop in the
-/// serial loop's order, so the result is bitwise the same for any number of threads.
+/// The particles are cut into the fixed blocks of [`PairBlocks`] (their size depends on the
+/// particle count only). Each block's rows of pairs are one task, in parallel with more than
+/// one rayon thread; then every particle adds, in slot order, the forces of its pairs with
+/// earlier blocks. Every particle's sum has the same terms in the same order for any number of
+/// threads, so the result is bitwise the same.
 #[inline(never)]
 pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     law: &L,
@@ -112,116 +258,60 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         contacts.built_for == n && bodies.v.len() == n && bodies.r.len() == n && f.len() == n,
         "the contact list and the solver view disagree on the particle count"
     );
-    let (x, v, r) = (&bodies.x[..], &bodies.v[..], &bodies.r[..]);
-    let sqrt_s = mass_scaling.sqrt();
-    let parallel = rayon::current_num_threads() > 1 && contacts.pairs.len() >= 2 * PAIRS_PER_TASK;
-    if parallel && (contacts.col_start.len() != n + 1 || contacts.row_start.len() != n + 1) {
-        contacts.index_rows_and_columns(n);
+    if n == 0 {
+        return PairTally::default();
     }
+    if contacts.blocks.built_for != Some(n) {
+        contacts.index_blocks(n);
+    }
+    let inp = PairInput {
+        law,
+        space,
+        x: &bodies.x,
+        v: &bodies.v,
+        r: &bodies.r,
+        sqrt_s: mass_scaling.sqrt(),
+        dt,
+    };
     let ContactList {
         pairs,
         state,
         force,
-        pair_force,
         sqrt_reduced_mass,
-        row_start,
-        col_start,
-        col_pairs,
+        blocks,
         ..
     } = contacts;
-    let add = |t: PairTally, u: PairTally| PairTally {
-        contacts: t.contacts + u.contacts,
-        max_relative_overlap: t.max_relative_overlap.max(u.max_relative_overlap),
+    let mut cross = std::mem::take(&mut blocks.cross_force);
+    let count = blocks.pair_start.len() - 1;
+    let parallel = rayon::current_num_threads() > 1 && count > 1;
+    let run = BlockRun {
+        first: 0,
+        count,
+        pairs,
+        state,
+        force,
+        sqrt_reduced_mass,
+        f,
+        cross: &mut cross,
+    };
+    let tally = block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel);
+    // the cross pairs, per particle in slot order
+    let gather = |(b, chunk): (usize, &mut [Vec3])| {
+        for (q, fp) in chunk.iter_mut().enumerate() {
+            let p = b * blocks.size + q;
+            let slots = blocks.col_start[p] as usize..blocks.col_start[p + 1] as usize;
+            for &k in &blocks.col_slots[slots] {
+                *fp += cross[k as usize];
+            }
+        }
     };
     if parallel {
         use rayon::prelude::*;
-        pair_force.resize(pairs.len(), Vec3::zeros());
-        let tally = pairs
-            .par_chunks(PAIRS_PER_TASK)
-            .zip(state.par_chunks_mut(PAIRS_PER_TASK))
-            .zip(force.par_chunks_mut(PAIRS_PER_TASK))
-            .zip(pair_force.par_chunks_mut(PAIRS_PER_TASK))
-            .zip(sqrt_reduced_mass.par_chunks(PAIRS_PER_TASK))
-            .map(|((((p, st), fo), pf), rm)| {
-                let mut t = PairTally::default();
-                for k in 0..p.len() {
-                    let (i, j) = (p[k].0 as usize, p[k].1 as usize);
-                    match pair::<L, S, COMMIT>(
-                        law,
-                        space,
-                        x,
-                        v,
-                        r,
-                        (i, j),
-                        &mut st[k],
-                        rm[k],
-                        sqrt_s,
-                        dt,
-                    ) {
-                        None => {
-                            fo[k] = 0.0;
-                            pf[k] = Vec3::repeat(f64::NAN);
-                        }
-                        Some((nv, fn_, ov)) => {
-                            fo[k] = fn_;
-                            pf[k] = nv * fn_;
-                            t.contacts += 1;
-                            t.max_relative_overlap = t.max_relative_overlap.max(ov);
-                        }
-                    }
-                }
-                t
-            })
-            .reduce(PairTally::default, add);
-        let pair_force = &pair_force[..];
-        f.par_chunks_mut(PARTICLES_PER_TASK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                for (q, fp) in chunk.iter_mut().enumerate() {
-                    let p = c * PARTICLES_PER_TASK + q;
-                    for &k in &col_pairs[col_start[p] as usize..col_start[p + 1] as usize] {
-                        let fv = pair_force[k as usize];
-                        if !fv.x.is_nan() {
-                            *fp += fv;
-                        }
-                    }
-                    for fv in &pair_force[row_start[p] as usize..row_start[p + 1] as usize] {
-                        if !fv.x.is_nan() {
-                            *fp -= *fv;
-                        }
-                    }
-                }
-            });
-        return tally;
+        f.par_chunks_mut(blocks.size).enumerate().for_each(gather);
+    } else {
+        f.chunks_mut(blocks.size).enumerate().for_each(gather);
     }
-    let mut tally = PairTally::default();
-    for (((&(i, j), s), fk), root_m) in pairs
-        .iter()
-        .zip(state.iter_mut())
-        .zip(force.iter_mut())
-        .zip(sqrt_reduced_mass.iter())
-    {
-        let (i, j) = (i as usize, j as usize);
-        match pair::<L, S, COMMIT>(law, space, x, v, r, (i, j), s, *root_m, sqrt_s, dt) {
-            None => *fk = 0.0,
-            Some((nv, fn_, ov)) => {
-                *fk = fn_;
-                let fv = nv * fn_;
-                // SAFETY: as in `pair`
-                unsafe {
-                    *f.get_unchecked_mut(i) -= fv;
-                    *f.get_unchecked_mut(j) += fv;
-                }
-                tally = add(
-                    tally,
-                    PairTally {
-                        contacts: 1,
-                        max_relative_overlap: ov,
-                    },
-                );
-            }
-        }
-    }
+    blocks.cross_force = cross;
     tally
 }
 

@@ -91,20 +91,13 @@ pub struct ContactList {
     pub state: Vec<ContactState>,
     /// Normal force of each pair at the last evaluation, N (positive = repulsive).
     pub force: Vec<f64>,
-    /// Force on j of each pair at the last parallel evaluation (scratch; NaN when apart).
-    #[serde(skip)]
-    pub pair_force: Vec<Vec3>,
     /// Pairs `row_start[i]..row_start[i + 1]` are particle i's pairs `(i, j)`, `j > i`
     /// (built with the list; rebuilt after a checkpoint is read).
     #[serde(skip)]
     pub row_start: Vec<u32>,
-    /// `col_pairs[col_start[j]..col_start[j + 1]]` are the indices of the pairs `(a, j)`, in
-    /// increasing order (built by the parallel force pass when it needs them; empty otherwise).
+    /// The force loop's fixed blocks of particles (built by it when it needs them).
     #[serde(skip)]
-    pub col_start: Vec<u32>,
-    /// See `col_start`.
-    #[serde(skip)]
-    pub col_pairs: Vec<u32>,
+    pub blocks: PairBlocks,
     /// √(m_i m_j / (m_i + m_j)) of each pair (unscaled masses), √kg.
     pub sqrt_reduced_mass: Vec<f64>,
     /// Number of particles the pairs were built for (every index is below it).
@@ -226,6 +219,47 @@ impl Grid<'_> {
     }
 }
 
+/// The pair-indexed arrays of a run of rows.
+struct RowPart<'a> {
+    pairs: &'a mut [(u32, u32)],
+    state: &'a mut [ContactState],
+    sqrt_reduced_mass: &'a mut [f64],
+}
+
+/// Call `work` on chunks of about [`REBUILD_CHUNK`] rows of `range` with their pairs, halving
+/// into `rayon::join` tasks while `parallel` (the rows are independent, so the result does not
+/// depend on the chunks).
+fn row_chunks(
+    rows: &[u32],
+    range: std::ops::Range<usize>,
+    part: RowPart,
+    parallel: bool,
+    work: &(impl Fn(std::ops::Range<usize>, RowPart) + Sync),
+) {
+    if range.len() <= REBUILD_CHUNK || !parallel {
+        return work(range, part);
+    }
+    let mid = range.start + range.len() / 2;
+    let at = (rows[mid] - rows[range.start]) as usize;
+    let (pa, pb) = part.pairs.split_at_mut(at);
+    let (sa, sb) = part.state.split_at_mut(at);
+    let (ra, rb) = part.sqrt_reduced_mass.split_at_mut(at);
+    let a = RowPart {
+        pairs: pa,
+        state: sa,
+        sqrt_reduced_mass: ra,
+    };
+    let b = RowPart {
+        pairs: pb,
+        state: sb,
+        sqrt_reduced_mass: rb,
+    };
+    rayon::join(
+        || row_chunks(rows, range.start..mid, a, true, work),
+        || row_chunks(rows, mid..range.end, b, true, work),
+    );
+}
+
 /// Particles per task of a Verlet rebuild.
 pub const REBUILD_CHUNK: usize = 512;
 
@@ -311,9 +345,7 @@ impl VerletList {
             contacts.sqrt_reduced_mass.clear();
             contacts.row_start.clear();
             contacts.row_start.push(0);
-            contacts.col_start.clear();
-            contacts.col_start.push(0);
-            contacts.col_pairs.clear();
+            contacts.blocks.built_for = None;
             contacts.built_for = 0;
             return;
         }
@@ -439,56 +471,62 @@ impl VerletList {
                 *c += 1;
             }
         }
-        // rows sorted by j: the summation order of the force loop does not depend on the scan
-        for p in 0..n {
-            let row = &mut contacts.new_pairs[rows[p] as usize..rows[p + 1] as usize];
-            if row.len() > 1 {
-                row.sort_unstable();
-            }
-        }
         self.chunk_pairs = chunk_pairs;
-        // carry history over, row by row (rows are a few pairs long)
         let old_n = contacts.built_for;
         if contacts.row_start.len() != old_n + 1
             || contacts.row_start[old_n] as usize != contacts.pairs.len()
         {
             contacts.index_rows(old_n);
         }
+        let total = contacts.new_pairs.len();
         contacts.new_state.clear();
-        contacts
-            .new_state
-            .resize(contacts.new_pairs.len(), ContactState::default());
+        contacts.new_state.resize(total, ContactState::default());
+        contacts.sqrt_reduced_mass.clear();
+        contacts.sqrt_reduced_mass.resize(total, 0.0);
         let (old_rows, old_pairs, old_state) =
             (&contacts.row_start, &contacts.pairs, &contacts.state);
-        for p in 0..n.min(old_n) {
-            let old = old_rows[p] as usize..old_rows[p + 1] as usize;
-            if old.is_empty() {
-                continue;
-            }
-            let new = rows[p] as usize..rows[p + 1] as usize;
-            for (&(_, j), s) in contacts.new_pairs[new.clone()]
-                .iter()
-                .zip(&mut contacts.new_state[new])
-            {
-                if let Some(k) = old_pairs[old.clone()].iter().position(|q| q.1 == j) {
-                    *s = old_state[old.start + k];
+        // row by row, in parallel chunks of rows: sort the row by j (the force loop's summation
+        // order does not depend on the scan), carry the history of surviving pairs over (rows
+        // are a few pairs long) and store √(m_i m_j / (m_i + m_j))
+        let finish = |range: std::ops::Range<usize>, rp: RowPart| {
+            let base = rows[range.start] as usize;
+            for p in range {
+                let new = rows[p] as usize - base..rows[p + 1] as usize - base;
+                let row = &mut rp.pairs[new.clone()];
+                if row.len() > 1 {
+                    row.sort_unstable();
+                }
+                let old = if p < old_n {
+                    &old_pairs[old_rows[p] as usize..old_rows[p + 1] as usize]
+                } else {
+                    &[]
+                };
+                for ((&(i, j), s), rm) in rp.pairs[new.clone()]
+                    .iter()
+                    .zip(&mut rp.state[new.clone()])
+                    .zip(&mut rp.sqrt_reduced_mass[new.clone()])
+                {
+                    if let Some(k) = old.iter().position(|q| q.1 == j) {
+                        *s = old_state[old_rows[p] as usize + k];
+                    }
+                    let (a, b) = (m[i as usize], m[j as usize]);
+                    *rm = (a * b / (a + b)).sqrt();
                 }
             }
-        }
+        };
+        let part = RowPart {
+            pairs: &mut contacts.new_pairs,
+            state: &mut contacts.new_state,
+            sqrt_reduced_mass: &mut contacts.sqrt_reduced_mass,
+        };
+        row_chunks(&rows, 0..n, part, rayon::current_num_threads() > 1, &finish);
         contacts.new_row_start = std::mem::replace(&mut contacts.row_start, rows);
         std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
         std::mem::swap(&mut contacts.state, &mut contacts.new_state);
         contacts.force.clear();
         contacts.force.resize(contacts.pairs.len(), 0.0);
-        contacts.sqrt_reduced_mass.clear();
-        contacts
-            .sqrt_reduced_mass
-            .extend(contacts.pairs.iter().map(|&(i, j)| {
-                let (a, b) = (m[i as usize], m[j as usize]);
-                (a * b / (a + b)).sqrt()
-            }));
-        // the column index is built by the parallel force pass when it needs it
-        contacts.col_start.clear();
+        // the blocks are indexed by the force loop when it needs them
+        contacts.blocks.built_for = None;
         contacts.built_for = n;
     }
 }
@@ -506,29 +544,88 @@ impl ContactList {
         }
     }
 
-    /// Build the row and column indices of the pairs for `n` particles.
-    pub fn index_rows_and_columns(&mut self, n: usize) {
-        self.index_rows(n);
-        self.col_start.clear();
-        self.col_start.resize(n + 1, 0);
-        for &(_, j) in &self.pairs {
-            self.col_start[j as usize + 1] += 1;
+    /// Index the pairs by the fixed blocks of [`PairBlocks`] for `n` particles.
+    pub fn index_blocks(&mut self, n: usize) {
+        if self.row_start.len() != n + 1 || self.row_start[n] as usize != self.pairs.len() {
+            self.index_rows(n);
+        }
+        let bl = &mut self.blocks;
+        let size = PairBlocks::size_for(n);
+        let count = n.div_ceil(size);
+        bl.size = size;
+        bl.pair_start.clear();
+        bl.pair_start
+            .extend((0..=count).map(|b| self.row_start[(b * size).min(n)]));
+        // cross pairs get slots in pair order; each particle's slots in increasing order
+        bl.cross_start.clear();
+        bl.cross_start.push(0);
+        bl.col_start.clear();
+        bl.col_start.resize(n + 1, 0);
+        let mut slots = 0u32;
+        for b in 0..count {
+            let end = ((b + 1) * size) as u32;
+            for &(_, j) in &self.pairs[bl.pair_start[b] as usize..bl.pair_start[b + 1] as usize] {
+                if j >= end {
+                    bl.col_start[j as usize + 1] += 1;
+                    slots += 1;
+                }
+            }
+            bl.cross_start.push(slots);
         }
         for p in 0..n {
-            self.col_start[p + 1] += self.col_start[p];
+            bl.col_start[p + 1] += bl.col_start[p];
         }
-        self.col_pairs.clear();
-        self.col_pairs.resize(self.pairs.len(), 0);
-        // fill each column in pair order (a kept cursor vector: no allocation)
-        let mut cursor = std::mem::take(&mut self.new_cursor);
-        cursor.clear();
-        cursor.extend_from_slice(&self.col_start[..n]);
-        for (k, &(_, j)) in self.pairs.iter().enumerate() {
-            let c = &mut cursor[j as usize];
-            self.col_pairs[*c as usize] = k as u32;
-            *c += 1;
+        bl.col_slots.clear();
+        bl.col_slots.resize(slots as usize, 0);
+        bl.cursor.clear();
+        bl.cursor.extend_from_slice(&bl.col_start[..n]);
+        let mut slot = 0u32;
+        for b in 0..count {
+            let end = ((b + 1) * size) as u32;
+            for &(_, j) in &self.pairs[bl.pair_start[b] as usize..bl.pair_start[b + 1] as usize] {
+                if j >= end {
+                    let c = &mut bl.cursor[j as usize];
+                    bl.col_slots[*c as usize] = slot;
+                    *c += 1;
+                    slot += 1;
+                }
+            }
         }
-        self.new_cursor = cursor;
+        bl.cross_force.clear();
+        bl.cross_force.resize(slots as usize, Vec3::zeros());
+        bl.built_for = Some(n);
+    }
+}
+
+/// Fixed blocks of consecutive particles for the force loop, so that its result does not depend
+/// on the number of threads: a block's rows of pairs are one task, which adds the forces of the
+/// pairs inside the block directly and stores those of its *cross* pairs `(i, j)`, j in a later
+/// block, in a slot; then every particle adds the slots of its cross pairs in slot order. The
+/// block size depends on the particle count only.
+#[derive(Debug, Default, Clone)]
+pub struct PairBlocks {
+    /// The particle count the index was built for (`None`: stale).
+    pub built_for: Option<usize>,
+    /// Particles per block.
+    pub size: usize,
+    /// Pairs `pair_start[b]..pair_start[b + 1]` are block b's rows.
+    pub pair_start: Vec<u32>,
+    /// Slots `cross_start[b]..cross_start[b + 1]` are block b's cross pairs, in pair order.
+    pub cross_start: Vec<u32>,
+    /// `col_slots[col_start[p]..col_start[p + 1]]`: the slots of the cross pairs `(a, p)`.
+    pub col_start: Vec<u32>,
+    /// See `col_start`.
+    pub col_slots: Vec<u32>,
+    /// Force on j of each cross pair, N (scratch of the force loop).
+    pub cross_force: Vec<Vec3>,
+    cursor: Vec<u32>,
+}
+
+impl PairBlocks {
+    /// Particles per block for `n` particles: at least 1024 (few cross pairs), at most 1/32 of
+    /// the particles (enough blocks to share among threads).
+    pub fn size_for(n: usize) -> usize {
+        n.div_ceil(32).max(1024)
     }
 }
 

@@ -118,16 +118,7 @@ pub struct Simulation {
     loaded: LoadedPipeline,
     pending_cursor: Option<RunCursor>,
     last_checkpoint: Instant,
-    // kept so that the energy check of every safe point allocates nothing
-    speed_query: Option<QueryState<SpeedItems>>,
 }
-
-type SpeedItems = (
-    &'static ParticleIndex,
-    &'static Velocity,
-    &'static Mass,
-    &'static Radius,
-);
 
 /// Steps between two safe points (signal, checkpoint and energy-growth checks).
 pub const SAFE_POINT_EVERY: u64 = 32;
@@ -412,7 +403,6 @@ impl Simulation {
             loaded: loaded.clone(),
             pending_cursor: None,
             last_checkpoint: Instant::now(),
-            speed_query: None,
         })
     }
 
@@ -431,6 +421,7 @@ impl Simulation {
     pub fn begin_phase(&mut self, k: usize) {
         let ph = self.pipeline.phases[k].clone();
         let plan = self.plans[k].clone();
+        self.sync_components();
         let world = self.app.world_mut();
         {
             let mut process = world.resource_mut::<Process>();
@@ -475,6 +466,16 @@ impl Simulation {
             .resource_mut::<NextState<ProcessPhase>>()
             .set(ProcessPhase::of(&ph));
         world.run_schedule(StateTransition);
+        self.refresh_bodies();
+    }
+
+    /// Copy into the solver view what was edited in the particles' components (the step's
+    /// first system does the same; this is for reading the solver view before a step).
+    fn refresh_bodies(&mut self) {
+        self.app
+            .world_mut()
+            .run_system_cached(crate::step::gather_bodies)
+            .expect("the gather system runs on the simulation's world");
     }
 
     fn begin_filling(&mut self, method: FillMethod, plan: &PhasePlan) {
@@ -513,12 +514,39 @@ impl Simulation {
         });
     }
 
-    /// Run one pass of the step schedule in `mode`.
+    /// Run one pass of the step schedule in `mode`; the particles' components are current
+    /// afterwards.
     pub fn step(&mut self, mode: StepMode) {
+        self.run_step(mode);
+        self.sync_components();
+    }
+
+    /// Advance `steps` steps as the run loop does (the components are written back once, at
+    /// the end).
+    pub fn advance(&mut self, steps: u64) {
+        for _ in 0..steps {
+            self.run_step(StepMode::Advance);
+        }
+        self.sync_components();
+    }
+
+    /// One pass of the step schedule; after an advancing step the particles' components lag
+    /// behind the solver view until [`Simulation::sync_components`].
+    fn run_step(&mut self, mode: StepMode) {
         let world = self.app.world_mut();
         world.resource_mut::<Process>().mode = mode;
         world.run_schedule(PhysicsStep);
         world.resource_mut::<Process>().mode = StepMode::Advance;
+    }
+
+    /// Copy the solver's state into the particles' components (positions, velocities, forces)
+    /// if it advanced since the last copy. The run loop calls it wherever it reads or edits the
+    /// components: records, safe points, phase changes, checkpoints and the end of the run.
+    pub fn sync_components(&mut self) {
+        self.app
+            .world_mut()
+            .run_system_cached(crate::step::write_back)
+            .expect("the write-back system runs on the simulation's world");
     }
 
     /// Stop with [`Error::Interrupted`] if a signal arrived.
@@ -546,7 +574,7 @@ impl Simulation {
 
     /// One advancing step, failing on a non-finite position.
     fn advance_checked(&mut self) -> Result<(), RunError> {
-        self.step(StepMode::Advance);
+        self.run_step(StepMode::Advance);
         if self
             .app
             .world()
@@ -636,6 +664,7 @@ impl Simulation {
         progress: &mut dyn Progress,
     ) -> Result<RunSummary, Error> {
         let result = self.run_inner(recorders, progress);
+        self.sync_components();
         for r in recorders.iter_mut() {
             let _ = r.finish();
         }
@@ -906,6 +935,7 @@ impl Simulation {
 
     /// The full state between two steps, with the run loop's `cursor`.
     pub fn capture(&mut self, cursor: RunCursor) -> Checkpoint {
+        self.sync_components();
         let world = self.app.world_mut();
         Checkpoint {
             version: env!("CARGO_PKG_VERSION").to_string(),
@@ -953,24 +983,22 @@ impl Simulation {
         world.run_schedule(StateTransition);
         self.summary = ck.summary;
         self.pending_cursor = Some(ck.cursor);
+        self.refresh_bodies();
         Ok(())
     }
 
-    /// The largest `m S v² / (k_n (r/2)²)` over the particles (velocities of the ECS, which
-    /// the solver view copies at every step), and its particle.
+    /// The largest `m S v² / (k_n (r/2)²)` over the particles (in the solver view), and its
+    /// particle.
     fn fastest_particle(&mut self) -> (f64, usize) {
-        let world = self.app.world_mut();
-        let query = self
-            .speed_query
-            .get_or_insert_with(|| world.query::<SpeedItems>());
         let world = self.app.world();
         let s = world.resource::<Process>().mass_scaling;
         let k = world.resource::<MaterialRes>().0.contact_stiffness;
+        let b = world.resource::<SolverBodies>();
         let (mut worst, mut at) = (0.0f64, 0usize);
-        for (i, v, m, r) in query.iter(world) {
-            let ratio = m.0 * s * v.0.norm_squared() / (k * 0.25 * r.0 * r.0);
+        for (i, ((v, m), r)) in b.v.iter().zip(&b.m).zip(&b.r).enumerate() {
+            let ratio = m * s * v.norm_squared() / (k * 0.25 * r * r);
             if ratio > worst {
-                (worst, at) = (ratio, i.0 as usize);
+                (worst, at) = (ratio, i);
             }
         }
         (worst, at)
@@ -1080,6 +1108,7 @@ impl Simulation {
                 .push("the fill did not settle within its step budget".into());
         }
         // settled packing: at rest, punch just touching (pour)
+        self.sync_components();
         let world = self.app.world_mut();
         for mut v in world.query::<&mut Velocity>().iter_mut(world) {
             v.0 = Vec3::zeros();

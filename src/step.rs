@@ -127,6 +127,7 @@ impl Plugin for StepPlugin {
                 .chain(),
         );
         app.init_resource::<StepTally>()
+            .init_resource::<ComponentsStale>()
             .init_resource::<Sample>()
             .init_resource::<SolverBodies>()
             .init_resource::<ContactList>();
@@ -151,6 +152,7 @@ impl Plugin for StepPlugin {
                     .run_if(advancing)
                     .in_set(StepSet::Integrate),
                 advance_clock.run_if(advancing).in_set(StepSet::Clock),
+                write_back.run_if(evaluating).after(StepSet::Clock),
             ),
         );
     }
@@ -160,13 +162,27 @@ fn update_profiles(mut process: ResMut<Process>, material: Res<MaterialRes>) {
     process.update_profiles(&material.0);
 }
 
-/// Copy positions and velocities into the solver view; radii and masses when they change.
+/// Whether the particles' components lag behind the solver view (the solver advanced since the
+/// last [`write_back`]).
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct ComponentsStale(pub bool);
+
+/// Bring the solver view up to date with the particles' components: all of them when the
+/// particle count changed, else the particles whose components something outside the solver
+/// changed (spawned, moved by hand, restored). The solver's own [`write_back`] bypasses change
+/// detection, so a plain run of steps copies nothing here.
 pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
-    q: Query<(&ParticleIndex, &Position, &Velocity)>,
-    shape: Query<(&ParticleIndex, Ref<Radius>, Ref<Mass>)>,
+    count: Query<&ParticleIndex>,
+    q: Query<(
+        &ParticleIndex,
+        Ref<Position>,
+        Ref<Velocity>,
+        Ref<Radius>,
+        Ref<Mass>,
+    )>,
 ) {
-    let n = q.iter().len();
+    let n = count.iter().len();
     let b = &mut *bodies;
     let resized = b.x.len() != n;
     if resized {
@@ -176,19 +192,35 @@ pub fn gather_bodies(
         b.r.resize(n, 0.0);
         b.m.resize(n, 0.0);
     }
-    for (idx, x, v) in &q {
-        let i = idx.0 as usize;
-        b.x[i] = x.0;
-        b.v[i] = v.0;
-    }
-    // radii and masses only when they changed (they rarely do)
-    for (idx, r, m) in &shape {
-        if resized || r.is_changed() || m.is_changed() {
+    for (idx, x, v, r, m) in &q {
+        if resized || x.is_changed() || v.is_changed() || r.is_changed() || m.is_changed() {
             let i = idx.0 as usize;
+            b.x[i] = x.0;
+            b.v[i] = v.0;
             b.r[i] = r.0;
             b.m[i] = m.0;
         }
     }
+}
+
+/// Copy the solver's state into the particles' components, without marking them changed (so
+/// the next [`gather_bodies`] does not copy them back). Runs at the end of an evaluating step
+/// and whenever [`crate::sim::Simulation`] is about to read or edit the components.
+pub fn write_back(
+    bodies: Res<SolverBodies>,
+    mut stale: ResMut<ComponentsStale>,
+    mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
+) {
+    if !stale.0 {
+        return;
+    }
+    for (idx, mut x, mut v, mut f) in &mut q {
+        let i = idx.0 as usize;
+        x.bypass_change_detection().0 = bodies.x[i];
+        v.bypass_change_detection().0 = bodies.v[i];
+        f.bypass_change_detection().0 = bodies.f[i];
+    }
+    stale.0 = false;
 }
 
 fn update_neighbours(
@@ -314,70 +346,58 @@ pub fn external_forces(
     }
 }
 
-/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt`, into the particles' components
-/// (the solver view keeps the step's start). With threads, the updates are computed in
-/// parallel into scratch arrays and then copied: the same arithmetic, so the same bits.
+/// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt`, in the solver view (eq. 1, 2);
+/// the particles' components follow at the next [`write_back`]. With threads the particles are
+/// updated in parallel chunks: the same arithmetic, so the same bits.
 fn integrate(
-    mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
-    bodies: Res<SolverBodies>,
+    mut bodies: ResMut<SolverBodies>,
     process: Res<Process>,
     mut tally: ResMut<StepTally>,
-    mut scratch: Local<(Vec<Vec3>, Vec<Vec3>)>,
+    mut stale: ResMut<ComponentsStale>,
 ) {
     let dt = process.dt;
     let s = process.mass_scaling;
-    let b = &*bodies;
-    let update = |x: &Vec3, v: &Vec3, f: &Vec3, m: f64| -> (Vec3, Vec3) {
-        let vn = v + f * (dt / (m * s));
-        (x + vn * dt, vn)
+    let SolverBodies { x, v, f, m, .. } = &mut *bodies;
+    let update = |x: &mut Vec3, v: &mut Vec3, f: &Vec3, m: f64| -> bool {
+        *v += f * (dt / (m * s));
+        *x += *v * dt;
+        x.x.is_finite() && x.y.is_finite() && x.z.is_finite()
     };
-    let finite = |x: &Vec3| x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
-    let mut bad = None;
-    if rayon::current_num_threads() > 1 && b.x.len() >= 8192 {
+    let bad = if rayon::current_num_threads() > 1 && x.len() >= 8192 {
         use rayon::prelude::*;
-        let (xs, vs) = &mut *scratch;
-        xs.resize(b.x.len(), Vec3::zeros());
-        vs.resize(b.x.len(), Vec3::zeros());
-        bad = xs
-            .par_iter_mut()
-            .zip(vs.par_iter_mut())
+        x.par_iter_mut()
+            .zip(v.par_iter_mut())
+            .zip(f.par_iter())
+            .zip(m.par_iter())
             .enumerate()
-            .filter_map(|(i, (xn, vn))| {
-                (*xn, *vn) = update(&b.x[i], &b.v[i], &b.f[i], b.m[i]);
-                (!finite(xn)).then_some(i)
-            })
-            .min();
-        for (idx, mut x, mut v, mut f) in &mut q {
-            let i = idx.0 as usize;
-            x.0 = xs[i];
-            v.0 = vs[i];
-            f.0 = b.f[i];
-        }
+            .filter_map(|(i, (((x, v), f), m))| (!update(x, v, f, *m)).then_some(i))
+            .min()
     } else {
-        for (idx, mut x, mut v, mut f) in &mut q {
-            let i = idx.0 as usize;
-            let (xn, vn) = update(&x.0, &v.0, &b.f[i], b.m[i]);
-            if !finite(&xn) {
-                bad = Some(bad.map_or(i, |b: usize| b.min(i)));
+        let mut bad = None;
+        for (i, (((x, v), f), m)) in x
+            .iter_mut()
+            .zip(v.iter_mut())
+            .zip(f.iter())
+            .zip(m.iter())
+            .enumerate()
+        {
+            if !update(x, v, f, *m) && bad.is_none() {
+                bad = Some(i);
             }
-            x.0 = xn;
-            v.0 = vn;
-            f.0 = b.f[i];
         }
-    }
+        bad
+    };
     if bad.is_some() {
         tally.non_finite = bad;
     }
+    stale.0 = true;
 }
 
 /// Keep positions in a periodic box inside [0, l) (minimum images stay valid).
-fn wrap_periodic(mut q: Query<&mut Position>, walls: Res<Walls>) {
+fn wrap_periodic(mut bodies: ResMut<SolverBodies>, walls: Res<Walls>) {
     let Walls::Periodic(p) = &*walls else { return };
-    for mut x in &mut q {
-        let w = p.wrap(x.0);
-        if w != x.0 {
-            x.0 = w;
-        }
+    for x in bodies.x.iter_mut() {
+        *x = p.wrap(*x);
     }
 }
 

@@ -12,7 +12,6 @@
 //! just touching the highest particle. Its clock is its own: process time stays at 0.
 
 use super::ProcessPhase;
-use crate::components::Position;
 use crate::config::FillMethod;
 use crate::container::Walls;
 use crate::forces::SolverBodies;
@@ -90,7 +89,7 @@ pub fn contract_walls(
     mut fill: ResMut<FillingState>,
     process: Res<Process>,
     mut verlet: ResMut<VerletList>,
-    mut q: Query<&mut Position>,
+    mut bodies: ResMut<SolverBodies>,
 ) {
     if fill.walls_done || !matches!(fill.method, FillMethod::Contract { .. }) {
         return;
@@ -113,8 +112,8 @@ pub fn contract_walls(
             let longest = size.max();
             let factor = ((longest - step) / longest).max(fill.target.x / size.x);
             let new = size * factor;
-            for mut x in &mut q {
-                x.0 *= factor;
+            for x in bodies.x.iter_mut() {
+                *x *= factor;
             }
             *p = PeriodicSpace::new(new);
             verlet.dirty = true;
