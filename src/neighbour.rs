@@ -274,6 +274,10 @@ pub struct VerletList {
     pub builds: u64,
     /// Force a rebuild at the next check (after particles were moved by hand).
     pub dirty: bool,
+    /// The largest squared displacement from `reference` (m²), measured by the last
+    /// integration; `None` when unknown (the check then measures it).
+    #[serde(skip)]
+    pub moved: Option<f64>,
     #[serde(skip)]
     cell_start: Vec<u32>,
     #[serde(skip)]
@@ -298,6 +302,7 @@ impl VerletList {
             reference: Vec::new(),
             builds: 0,
             dirty: true,
+            moved: None,
             cell_start: Vec::new(),
             cell_items: Vec::new(),
             cell_of: Vec::new(),
@@ -309,12 +314,16 @@ impl VerletList {
     }
 
     /// Whether some particle moved more than half the skin since the last build (through a
-    /// periodic face, by its minimum image).
+    /// periodic face, by its minimum image): from the displacement the last integration
+    /// measured, else by measuring it.
     pub fn needs_rebuild(&self, x: &[Vec3], periodic: Option<&PeriodicSpace>) -> bool {
         if self.dirty || self.reference.len() != x.len() {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
+        if let Some(moved) = self.moved {
+            return moved > limit;
+        }
         match periodic {
             Some(p) => moved_beyond(p, x, &self.reference, limit),
             None => moved_beyond(&FreeSpace, x, &self.reference, limit),
@@ -335,6 +344,7 @@ impl VerletList {
         let n = x.len();
         self.builds += 1;
         self.dirty = false;
+        self.moved = Some(0.0);
         self.reference.clear();
         self.reference.extend_from_slice(x);
         contacts.new_pairs.clear();

@@ -8,7 +8,7 @@ use crate::container::Walls;
 use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
 use crate::math::{Mat3, Vec3, principal_values};
 use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_volume, stresses};
-use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, VerletList};
+use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
 use crate::process::{Process, StepMode};
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
@@ -173,6 +173,7 @@ pub struct ComponentsStale(pub bool);
 /// detection, so a plain run of steps copies nothing here.
 pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
+    mut verlet: ResMut<VerletList>,
     count: Query<&ParticleIndex>,
     q: Query<(
         &ParticleIndex,
@@ -194,6 +195,8 @@ pub fn gather_bodies(
     }
     for (idx, x, v, r, m) in &q {
         if resized || x.is_changed() || v.is_changed() || r.is_changed() || m.is_changed() {
+            // edited by hand: measure the displacements again before trusting the list
+            verlet.moved = None;
             let i = idx.0 as usize;
             b.x[i] = x.0;
             b.v[i] = v.0;
@@ -347,33 +350,76 @@ pub fn external_forces(
 }
 
 /// Central differences: `v ← v + F/(m S) Δt`, `x ← x + v Δt`, in the solver view (eq. 1, 2);
-/// the particles' components follow at the next [`write_back`]. With threads the particles are
-/// updated in parallel chunks: the same arithmetic, so the same bits.
+/// the particles' components follow at the next [`write_back`]. The same pass measures how far
+/// the particles moved since the Verlet list was built (for the next step's rebuild check). With
+/// threads the particles are updated in parallel chunks: the same arithmetic, so the same bits.
 fn integrate(
     mut bodies: ResMut<SolverBodies>,
     process: Res<Process>,
+    walls: Res<Walls>,
+    mut verlet: ResMut<VerletList>,
     mut tally: ResMut<StepTally>,
     mut stale: ResMut<ComponentsStale>,
 ) {
+    let (bad, moved) = match &*walls {
+        Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference),
+        _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference),
+    };
+    verlet.moved = moved;
+    if bad.is_some() {
+        tally.non_finite = bad;
+    }
+    stale.0 = true;
+}
+
+/// The integration of [`integrate`] in `space`: the first particle with a non-finite position,
+/// and the largest squared displacement from `reference` (`None` if it has another length).
+fn integrate_in<S: Space>(
+    space: &S,
+    bodies: &mut SolverBodies,
+    process: &Process,
+    reference: &[Vec3],
+) -> (Option<usize>, Option<f64>) {
     let dt = process.dt;
     let s = process.mass_scaling;
-    let SolverBodies { x, v, f, m, .. } = &mut *bodies;
-    let update = |x: &mut Vec3, v: &mut Vec3, f: &Vec3, m: f64| -> bool {
+    let SolverBodies { x, v, f, m, .. } = bodies;
+    let measured = reference.len() == x.len();
+    let update = |i: usize, x: &mut Vec3, v: &mut Vec3, f: &Vec3, m: f64| -> (bool, f64) {
         *v += f * (dt / (m * s));
         *x += *v * dt;
-        x.x.is_finite() && x.y.is_finite() && x.z.is_finite()
+        let moved = if measured {
+            space.delta(&reference[i], x).norm_squared()
+        } else {
+            0.0
+        };
+        (x.x.is_finite() && x.y.is_finite() && x.z.is_finite(), moved)
     };
-    let bad = if rayon::current_num_threads() > 1 && x.len() >= 8192 {
+    let (bad, moved) = if rayon::current_num_threads() > 1 && x.len() >= 8192 {
         use rayon::prelude::*;
-        x.par_iter_mut()
-            .zip(v.par_iter_mut())
-            .zip(f.par_iter())
-            .zip(m.par_iter())
+        // in the force loop's blocks, so that a thread updates the particles it summed
+        let size = crate::neighbour::PairBlocks::size_for(x.len());
+        x.par_chunks_mut(size)
+            .zip(v.par_chunks_mut(size))
+            .zip(f.par_chunks(size))
+            .zip(m.par_chunks(size))
             .enumerate()
-            .filter_map(|(i, (((x, v), f), m))| (!update(x, v, f, *m)).then_some(i))
-            .min()
+            .map(|(b, (((x, v), f), m))| {
+                let (mut bad, mut most) = (None, 0.0f64);
+                for (q, (((x, v), f), m)) in x.iter_mut().zip(v).zip(f).zip(m).enumerate() {
+                    let (finite, moved) = update(b * size + q, x, v, f, *m);
+                    if !finite && bad.is_none() {
+                        bad = Some(b * size + q);
+                    }
+                    most = most.max(moved);
+                }
+                (bad, most)
+            })
+            .reduce(
+                || (None, 0.0),
+                |a, b| (a.0.min(b.0).or(a.0).or(b.0), a.1.max(b.1)),
+            )
     } else {
-        let mut bad = None;
+        let (mut bad, mut most) = (None, 0.0f64);
         for (i, (((x, v), f), m)) in x
             .iter_mut()
             .zip(v.iter_mut())
@@ -381,16 +427,16 @@ fn integrate(
             .zip(m.iter())
             .enumerate()
         {
-            if !update(x, v, f, *m) && bad.is_none() {
+            let (finite, moved) = update(i, x, v, f, *m);
+            if !finite && bad.is_none() {
                 bad = Some(i);
             }
+            most = most.max(moved);
         }
-        bad
+        (bad, most)
     };
-    if bad.is_some() {
-        tally.non_finite = bad;
-    }
-    stale.0 = true;
+    // a NaN displacement does not compare: the non-finite check reports it
+    (bad, measured.then_some(moved))
 }
 
 /// Keep positions in a periodic box inside [0, l) (minimum images stay valid).
