@@ -632,10 +632,15 @@ pub struct PairBlocks {
 }
 
 impl PairBlocks {
-    /// Particles per block for `n` particles: at least 1024 (few cross pairs), at most 1/32 of
-    /// the particles (enough blocks to share among threads).
+    /// Particles per block for `n` particles: one block below 2048 particles (two blocks would
+    /// share the few pairs with many cross pairs), else 1/32 of the particles (enough blocks to
+    /// share among threads) but at least 1024 (few cross pairs).
     pub fn size_for(n: usize) -> usize {
-        n.div_ceil(32).max(1024)
+        if n < 2048 {
+            n.max(1)
+        } else {
+            n.div_ceil(32).max(1024)
+        }
     }
 }
 
