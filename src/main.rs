@@ -119,7 +119,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // the whole command runs on a worker of the pool, so that the step's serial parts and its
     // parallel force loop share the same threads instead of competing for the cores
-    // one thread by default: on 2 cores the parallel pair loop does not pay yet (see
+    // one thread by default: on 2 cores two threads pay only from about 10^4 particles on (see
     // docs/performance.md); results are bitwise the same for any count
     let pool = rayon::ThreadPoolBuilder::new().num_threads(cli.threads.unwrap_or(1).max(1));
     match pool.build() {

@@ -1,5 +1,5 @@
 //! Determinism across thread counts: the parallel force loop gives bitwise the same state as
-//! the serial one (benchmark packing of 10000 particles, enough pairs for parallel tasks).
+//! the serial one (benchmark packing of 10000 particles: ten force-loop blocks, many pairs across them).
 
 use sinterdem::Simulation;
 use sinterdem::config::load_pipeline;

@@ -1,0 +1,55 @@
+//! The force loop's fixed blocks: with several blocks (pairs across blocks summed in a second
+//! pass), every particle's force is the plain sum of its pairs' forces.
+
+use sinterdem::Simulation;
+use sinterdem::config::load_pipeline;
+use sinterdem::forces::SolverBodies;
+use sinterdem::math::Vec3;
+use sinterdem::neighbour::{ContactList, PeriodicSpace, Space};
+use sinterdem::process::StepMode;
+use std::path::Path;
+
+#[test]
+fn blocked_force_loop_sums_every_pair_once_across_blocks() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/bench_dense_10000.ron");
+    let loaded = load_pipeline(&path, &[]).unwrap();
+    let mut sim = Simulation::new(&loaded).unwrap();
+    sim.begin_phase(0);
+    sim.step(StepMode::Evaluate);
+    let world = sim.app.world();
+    let bodies = world.resource::<SolverBodies>();
+    let contacts = world.resource::<ContactList>();
+    let blocks = &contacts.blocks;
+    assert!(blocks.pair_start.len() > 2, "several blocks");
+    assert!(!blocks.cross_force.is_empty(), "pairs across blocks");
+    let side = sinterdem::powder::periodic_side(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/data/dense_10000.csv"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let space = PeriodicSpace::new(Vec3::repeat(side));
+    // the plain sum, pair by pair, of the normal forces the loop found
+    let mut f = vec![Vec3::zeros(); bodies.x.len()];
+    let mut touching = 0;
+    for (&(i, j), &fk) in contacts.pairs.iter().zip(&contacts.force) {
+        let (i, j) = (i as usize, j as usize);
+        if fk == 0.0 {
+            continue;
+        }
+        touching += 1;
+        let d = space.delta(&bodies.x[i], &bodies.x[j]);
+        let fv = d * (fk / d.norm());
+        f[i] -= fv;
+        f[j] += fv;
+    }
+    assert!(touching > 10_000, "a dense packing: {touching} contacts");
+    let scale = f.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    for (p, (a, b)) in bodies.f.iter().zip(&f).enumerate() {
+        assert!(
+            (a - b).norm() <= 1e-9 * scale,
+            "particle {p}: loop {a:?}, plain sum {b:?}"
+        );
+    }
+}
