@@ -122,7 +122,7 @@ fn skipped_work(c: &mut Criterion) {
     c.bench_function("pair loop (kelvin_voigt): 1751 particles", |b| {
         b.iter(|| {
             black_box(pair_forces::<KelvinVoigt, PeriodicSpace, true>(
-                &kv, &space, &bodies, &mut f, &mut list, 1.0, 3e-9,
+                &kv, &space, &bodies, &mut f, &mut list, 1.0, 3e-9, false,
             ))
         })
     });

@@ -119,6 +119,9 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
 ) -> PairTally {
     let mut t = PairTally::default();
     let mut c = 0;
+    // f[i] of the current row, in a register: its pairs form a run (the pairs are sorted), and
+    // no other pair of the run touches it (j > i), so the sum is the same as pair by pair
+    let (mut row, mut fi) = (usize::MAX, Vec3::zeros());
     let BlockRun {
         pairs,
         state,
@@ -160,7 +163,15 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
         };
         // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too
         unsafe {
-            *f.get_unchecked_mut(i - base) -= fv;
+            if i != row {
+                // a new row: f[i] is final but for its own row's pairs, which come in a run
+                if row != usize::MAX {
+                    *f.get_unchecked_mut(row - base) = fi;
+                }
+                row = i;
+                fi = *f.get_unchecked(i - base);
+            }
+            fi -= fv;
             if j < end {
                 *f.get_unchecked_mut(j - base) += fv;
             } else {
@@ -168,6 +179,10 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
                 c += 1;
             }
         }
+    }
+    if row != usize::MAX {
+        // SAFETY: as above
+        unsafe { *f.get_unchecked_mut(row - base) = fi };
     }
     t
 }
@@ -242,8 +257,11 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
 /// particle count only). Each block's rows of pairs are one task, in parallel with more than
 /// one rayon thread; then every particle adds, in slot order, the forces of its pairs with
 /// earlier blocks. Every particle's sum has the same terms in the same order for any number of
-/// threads, so the result is bitwise the same.
+/// threads, so the result is bitwise the same. With `defer_cross` that last pass is left to
+/// whoever calls [`PairBlocks::add_pending`] (the integration, which visits the particles
+/// anyway: one parallel pass a step less).
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     law: &L,
     space: &S,
@@ -252,6 +270,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     contacts: &mut ContactList,
     mass_scaling: f64,
     dt: f64,
+    defer_cross: bool,
 ) -> PairTally {
     let n = bodies.x.len();
     assert!(
@@ -295,23 +314,18 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         cross: &mut cross,
     };
     let tally = block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel);
-    // the cross pairs, per particle in slot order
-    let gather = |(b, chunk): (usize, &mut [Vec3])| {
-        for (q, fp) in chunk.iter_mut().enumerate() {
-            let p = b * blocks.size + q;
-            let slots = blocks.col_start[p] as usize..blocks.col_start[p + 1] as usize;
-            for &k in &blocks.col_slots[slots] {
-                *fp += cross[k as usize];
-            }
-        }
-    };
-    if parallel {
-        use rayon::prelude::*;
-        f.par_chunks_mut(blocks.size).enumerate().for_each(gather);
-    } else {
-        f.chunks_mut(blocks.size).enumerate().for_each(gather);
-    }
     blocks.cross_force = cross;
+    blocks.pending = defer_cross && !blocks.cross_force.is_empty();
+    if !blocks.pending {
+        // the cross pairs, per particle in slot order
+        let add = |(b, chunk): (usize, &mut [Vec3])| blocks.add_cross(b * blocks.size, chunk);
+        if parallel {
+            use rayon::prelude::*;
+            f.par_chunks_mut(blocks.size).enumerate().for_each(add);
+        } else {
+            f.chunks_mut(blocks.size).enumerate().for_each(add);
+        }
+    }
     tally
 }
 

@@ -628,10 +628,33 @@ pub struct PairBlocks {
     pub col_slots: Vec<u32>,
     /// Force on j of each cross pair, N (scratch of the force loop).
     pub cross_force: Vec<Vec3>,
+    /// The force loop left the cross pairs' forces to be added (see [`PairBlocks::add_pending`]).
+    pub pending: bool,
     cursor: Vec<u32>,
 }
 
 impl PairBlocks {
+    /// Add to `f`, the forces of particles `first..first + f.len()`, the forces of their cross
+    /// pairs in slot order.
+    #[inline]
+    pub fn add_cross(&self, first: usize, f: &mut [Vec3]) {
+        for (q, fp) in f.iter_mut().enumerate() {
+            let p = first + q;
+            let slots = self.col_start[p] as usize..self.col_start[p + 1] as usize;
+            for &k in &self.col_slots[slots] {
+                *fp += self.cross_force[k as usize];
+            }
+        }
+    }
+
+    /// [`PairBlocks::add_cross`] if the force loop left the cross pairs pending (else nothing).
+    #[inline]
+    pub fn add_pending(&self, first: usize, f: &mut [Vec3]) {
+        if self.pending {
+            self.add_cross(first, f);
+        }
+    }
+
     /// Particles per block for `n` particles: one block below 2048 particles (two blocks would
     /// share the few pairs with many cross pairs), else 1/32 of the particles (enough blocks to
     /// share among threads) but at least 1024 (few cross pairs).

@@ -271,17 +271,17 @@ impl LawVisitor for PairPass<'_> {
         } = self;
         match (walls, commit) {
             (Walls::Periodic(p), true) => {
-                pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, s, dt)
+                pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, s, dt, true)
             }
             (Walls::Periodic(p), false) => {
-                pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, s, dt)
+                pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, s, dt, false)
             }
-            (_, true) => {
-                pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, s, dt)
-            }
-            (_, false) => {
-                pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, s, dt)
-            }
+            (_, true) => pair_forces::<L, FreeSpace, true>(
+                &law, &FreeSpace, bodies, f, contacts, s, dt, true,
+            ),
+            (_, false) => pair_forces::<L, FreeSpace, false>(
+                &law, &FreeSpace, bodies, f, contacts, s, dt, false,
+            ),
         }
     }
 }
@@ -358,13 +358,16 @@ fn integrate(
     process: Res<Process>,
     walls: Res<Walls>,
     mut verlet: ResMut<VerletList>,
+    mut contacts: ResMut<ContactList>,
     mut tally: ResMut<StepTally>,
     mut stale: ResMut<ComponentsStale>,
 ) {
+    let blocks = &contacts.blocks;
     let (bad, moved) = match &*walls {
-        Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference),
-        _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference),
+        Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference, blocks),
+        _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference, blocks),
     };
+    contacts.blocks.pending = false;
     verlet.moved = moved;
     if bad.is_some() {
         tally.non_finite = bad;
@@ -372,13 +375,16 @@ fn integrate(
     stale.0 = true;
 }
 
-/// The integration of [`integrate`] in `space`: the first particle with a non-finite position,
-/// and the largest squared displacement from `reference` (`None` if it has another length).
+/// The integration of [`integrate`] in `space`: first the forces of the pairs across force-loop
+/// blocks if the force loop left them to it, then the update; returns the first particle with a
+/// non-finite position and the largest squared displacement from `reference` (`None` if it has
+/// another length).
 fn integrate_in<S: Space>(
     space: &S,
     bodies: &mut SolverBodies,
     process: &Process,
     reference: &[Vec3],
+    blocks: &crate::neighbour::PairBlocks,
 ) -> (Option<usize>, Option<f64>) {
     let dt = process.dt;
     let s = process.mass_scaling;
@@ -400,10 +406,11 @@ fn integrate_in<S: Space>(
         let size = crate::neighbour::PairBlocks::size_for(x.len());
         x.par_chunks_mut(size)
             .zip(v.par_chunks_mut(size))
-            .zip(f.par_chunks(size))
+            .zip(f.par_chunks_mut(size))
             .zip(m.par_chunks(size))
             .enumerate()
             .map(|(b, (((x, v), f), m))| {
+                blocks.add_pending(b * size, f);
                 let (mut bad, mut most) = (None, 0.0f64);
                 for (q, (((x, v), f), m)) in x.iter_mut().zip(v).zip(f).zip(m).enumerate() {
                     let (finite, moved) = update(b * size + q, x, v, f, *m);
@@ -419,6 +426,7 @@ fn integrate_in<S: Space>(
                 |a, b| (a.0.min(b.0).or(a.0).or(b.0), a.1.max(b.1)),
             )
     } else {
+        blocks.add_pending(0, f);
         let (mut bad, mut most) = (None, 0.0f64);
         for (i, (((x, v), f), m)) in x
             .iter_mut()
