@@ -119,9 +119,6 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
 ) -> PairTally {
     let mut t = PairTally::default();
     let mut c = 0;
-    // f[i] of the current row, in a register: its pairs form a run (the pairs are sorted), and
-    // no other pair of the run touches it (j > i), so the sum is the same as pair by pair
-    let (mut row, mut fi) = (usize::MAX, Vec3::zeros());
     let BlockRun {
         pairs,
         state,
@@ -163,15 +160,7 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
         };
         // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too
         unsafe {
-            if i != row {
-                // a new row: f[i] is final but for its own row's pairs, which come in a run
-                if row != usize::MAX {
-                    *f.get_unchecked_mut(row - base) = fi;
-                }
-                row = i;
-                fi = *f.get_unchecked(i - base);
-            }
-            fi -= fv;
+            *f.get_unchecked_mut(i - base) -= fv;
             if j < end {
                 *f.get_unchecked_mut(j - base) += fv;
             } else {
@@ -179,10 +168,6 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
                 c += 1;
             }
         }
-    }
-    if row != usize::MAX {
-        // SAFETY: as above
-        unsafe { *f.get_unchecked_mut(row - base) = fi };
     }
     t
 }
