@@ -167,6 +167,15 @@ fn update_profiles(mut process: ResMut<Process>, material: Res<MaterialRes>) {
 #[derive(Resource, Debug, Clone, Copy, Default)]
 pub struct ComponentsStale(pub bool);
 
+/// What [`gather_bodies`] reads of a particle, with change ticks.
+type ParticleState = (
+    &'static ParticleIndex,
+    Ref<'static, Position>,
+    Ref<'static, Velocity>,
+    Ref<'static, Radius>,
+    Ref<'static, Mass>,
+);
+
 /// Bring the solver view up to date with the particles' components: all of them when the
 /// particle count changed, else the particles whose components something outside the solver
 /// changed (spawned, moved by hand, restored). The solver's own [`write_back`] bypasses change
@@ -175,13 +184,7 @@ pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
     mut verlet: ResMut<VerletList>,
     count: Query<&ParticleIndex>,
-    q: Query<(
-        &ParticleIndex,
-        Ref<Position>,
-        Ref<Velocity>,
-        Ref<Radius>,
-        Ref<Mass>,
-    )>,
+    q: Query<ParticleState>,
 ) {
     let n = count.iter().len();
     let b = &mut *bodies;
