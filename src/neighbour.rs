@@ -216,6 +216,10 @@ impl Grid<'_> {
                 }
             }
         }
+        // the buffer is kept for the next rebuild: cap the slack its growth by doubling left
+        if out.capacity() > out.len() + out.len() / 8 + 64 {
+            out.shrink_to(out.len() + out.len() / 16 + 64);
+        }
     }
 }
 
@@ -656,13 +660,14 @@ impl PairBlocks {
     }
 
     /// Particles per block for `n` particles: one block below 2048 particles (two blocks would
-    /// share the few pairs with many cross pairs), else 1/32 of the particles (enough blocks to
-    /// share among threads) but at least 1024 (few cross pairs).
+    /// share the few pairs with many cross pairs), else 1/16 of the particles (enough blocks to
+    /// share among a few threads; more would add cross pairs, which cost a slot of 24 B and a
+    /// second visit each) but at least 1024.
     pub fn size_for(n: usize) -> usize {
         if n < 2048 {
             n.max(1)
         } else {
-            n.div_ceil(32).max(1024)
+            n.div_ceil(16).max(1024)
         }
     }
 }
