@@ -300,9 +300,10 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     };
     let tally = block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel);
     blocks.cross_force = cross;
-    blocks.pending = defer_cross && !blocks.cross_force.is_empty();
-    if !blocks.pending {
-        // the cross pairs, per particle in slot order
+    let has_cross = !blocks.cross_force.is_empty();
+    blocks.pending = defer_cross && has_cross;
+    if has_cross && !defer_cross {
+        // the cross pairs, per particle in slot order (a single block has none: no pass)
         let add = |(b, chunk): (usize, &mut [Vec3])| blocks.add_cross(b * blocks.size, chunk);
         if parallel {
             use rayon::prelude::*;

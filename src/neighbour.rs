@@ -571,42 +571,42 @@ impl ContactList {
         bl.pair_start
             .extend((0..=count).map(|b| self.row_start[(b * size).min(n)]));
         // cross pairs get slots in pair order; each particle's slots in increasing order
+        let (pairs, rows) = (&self.pairs, &self.row_start);
+        // the j of block b's cross pairs, in pair order
+        let cross_of = |b: usize| {
+            let end = ((b + 1) * size) as u32;
+            pairs[rows[b * size] as usize..rows[((b + 1) * size).min(n)] as usize]
+                .iter()
+                .filter(move |p| p.1 >= end)
+                .map(|p| p.1 as usize)
+        };
         bl.cross_start.clear();
         bl.cross_start.push(0);
         bl.col_start.clear();
         bl.col_start.resize(n + 1, 0);
-        let mut slots = 0u32;
         for b in 0..count {
-            let end = ((b + 1) * size) as u32;
-            for &(_, j) in &self.pairs[bl.pair_start[b] as usize..bl.pair_start[b + 1] as usize] {
-                if j >= end {
-                    bl.col_start[j as usize + 1] += 1;
-                    slots += 1;
-                }
+            let mut slots = *bl.cross_start.last().unwrap();
+            for j in cross_of(b) {
+                bl.col_start[j + 1] += 1;
+                slots += 1;
             }
             bl.cross_start.push(slots);
         }
         for p in 0..n {
             bl.col_start[p + 1] += bl.col_start[p];
         }
+        let slots = bl.cross_start[count] as usize;
         bl.col_slots.clear();
-        bl.col_slots.resize(slots as usize, 0);
+        bl.col_slots.resize(slots, 0);
         bl.cursor.clear();
         bl.cursor.extend_from_slice(&bl.col_start[..n]);
-        let mut slot = 0u32;
-        for b in 0..count {
-            let end = ((b + 1) * size) as u32;
-            for &(_, j) in &self.pairs[bl.pair_start[b] as usize..bl.pair_start[b + 1] as usize] {
-                if j >= end {
-                    let c = &mut bl.cursor[j as usize];
-                    bl.col_slots[*c as usize] = slot;
-                    *c += 1;
-                    slot += 1;
-                }
-            }
+        for (slot, j) in (0..count).flat_map(cross_of).enumerate() {
+            let c = &mut bl.cursor[j];
+            bl.col_slots[*c as usize] = slot as u32;
+            *c += 1;
         }
         bl.cross_force.clear();
-        bl.cross_force.resize(slots as usize, Vec3::zeros());
+        bl.cross_force.resize(slots, Vec3::zeros());
         bl.built_for = Some(n);
     }
 }

@@ -403,6 +403,19 @@ fn integrate_in<S: Space>(
         };
         (x.x.is_finite() && x.y.is_finite() && x.z.is_finite(), moved)
     };
+    // particles first..first + x.len(): the first non-finite one and the largest displacement
+    let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
+        blocks.add_pending(first, f);
+        let (mut bad, mut most) = (None, 0.0f64);
+        for (q, (((x, v), f), m)) in x.iter_mut().zip(v).zip(&*f).zip(m).enumerate() {
+            let (finite, moved) = update(first + q, x, v, f, *m);
+            if !finite && bad.is_none() {
+                bad = Some(first + q);
+            }
+            most = most.max(moved);
+        }
+        (bad, most)
+    };
     let (bad, moved) = if rayon::current_num_threads() > 1 && x.len() >= 8192 {
         use rayon::prelude::*;
         // in the force loop's blocks, so that a thread updates the particles it summed
@@ -412,39 +425,11 @@ fn integrate_in<S: Space>(
             .zip(f.par_chunks_mut(size))
             .zip(m.par_chunks(size))
             .enumerate()
-            .map(|(b, (((x, v), f), m))| {
-                blocks.add_pending(b * size, f);
-                let (mut bad, mut most) = (None, 0.0f64);
-                for (q, (((x, v), f), m)) in x.iter_mut().zip(v).zip(f).zip(m).enumerate() {
-                    let (finite, moved) = update(b * size + q, x, v, f, *m);
-                    if !finite && bad.is_none() {
-                        bad = Some(b * size + q);
-                    }
-                    most = most.max(moved);
-                }
-                (bad, most)
-            })
-            .reduce(
-                || (None, 0.0),
-                |a, b| (a.0.min(b.0).or(a.0).or(b.0), a.1.max(b.1)),
-            )
+            .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
+            // rayon keeps the chunks' order in a reduction: the first non-finite one wins
+            .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
     } else {
-        blocks.add_pending(0, f);
-        let (mut bad, mut most) = (None, 0.0f64);
-        for (i, (((x, v), f), m)) in x
-            .iter_mut()
-            .zip(v.iter_mut())
-            .zip(f.iter())
-            .zip(m.iter())
-            .enumerate()
-        {
-            let (finite, moved) = update(i, x, v, f, *m);
-            if !finite && bad.is_none() {
-                bad = Some(i);
-            }
-            most = most.max(moved);
-        }
-        (bad, most)
+        run(0, x, v, f, m)
     };
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
