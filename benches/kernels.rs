@@ -98,7 +98,7 @@ fn kernels(c: &mut Criterion) {
 /// and the measurement pass (stresses, run only in steps that record), each against the pair
 /// loop of the same packing.
 fn skipped_work(c: &mut Criterion) {
-    use sinterdem::forces::{DieGeometry, SolverBodies, pair_forces};
+    use sinterdem::forces::{DieGeometry, PairKernel, PairStep, SolverBodies, pair_forces};
     use sinterdem::neighbour::PeriodicSpace;
     let (p, side) = dense_1751();
     let bodies = SolverBodies {
@@ -119,13 +119,24 @@ fn skipped_work(c: &mut Criterion) {
     });
     let space = PeriodicSpace::new(l);
     let mut f = vec![Vec3::zeros(); bodies.x.len()];
-    c.bench_function("pair loop (kelvin_voigt): 1751 particles", |b| {
-        b.iter(|| {
-            black_box(pair_forces::<KelvinVoigt, PeriodicSpace, true>(
-                &kv, &space, &bodies, &mut f, &mut list, 1.0, 3e-9, false,
-            ))
-        })
-    });
+    for kernel in [PairKernel::Scalar, PairKernel::detect()] {
+        let step = PairStep {
+            mass_scaling: 1.0,
+            dt: 3e-9,
+            defer_cross: false,
+            kernel,
+        };
+        c.bench_function(
+            &format!("pair loop (kelvin_voigt, {kernel:?}): 1751 particles"),
+            |b| {
+                b.iter(|| {
+                    black_box(pair_forces::<KelvinVoigt, PeriodicSpace, true>(
+                        &kv, &space, &bodies, &mut f, &mut list, &step,
+                    ))
+                })
+            },
+        );
+    }
     // the same particles in a die that just holds them: every particle is checked against
     // the three walls
     let die = DieGeometry {

@@ -30,6 +30,8 @@ pub struct KernelTiming {
     pub ns_per_particle_step: f64,
     /// Particle–particle contacts at the end.
     pub contacts: usize,
+    /// Candidate pairs in the Verlet list at the end.
+    pub candidates: usize,
     /// Verlet-list builds during the timed steps.
     pub rebuilds: u64,
     /// Peak resident memory of the process per particle, bytes (Linux `VmHWM`), if known.
@@ -63,6 +65,12 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         .resource::<crate::step::StepTally>()
         .pairs
         .contacts;
+    let candidates = sim
+        .app
+        .world()
+        .resource::<crate::neighbour::ContactList>()
+        .pairs
+        .len();
     let rebuilds = sim
         .app
         .world()
@@ -75,6 +83,7 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         seconds,
         ns_per_particle_step: seconds * 1e9 / (n as f64 * steps as f64),
         contacts,
+        candidates,
         rebuilds,
         bytes_per_particle: peak_memory().map(|m| m as f64 / n as f64),
     })

@@ -206,7 +206,7 @@ fn command(cli: Cli) -> ExitCode {
                     drop(sim);
                     let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
                     println!(
-                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts, {} Verlet rebuilds, peak memory {} bytes per particle",
+                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts ({} candidate pairs), {} Verlet rebuilds, peak memory {} bytes per particle",
                         loaded.pipeline.name,
                         t.particles,
                         t.steps,
@@ -219,6 +219,7 @@ fn command(cli: Cli) -> ExitCode {
                             "s"
                         },
                         t.contacts,
+                        t.candidates,
                         t.rebuilds,
                         t.bytes_per_particle
                             .map_or("?".to_string(), |b| format!("{b:.0}"))

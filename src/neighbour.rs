@@ -12,6 +12,9 @@ use bevy_ecs::prelude::*;
 pub trait Space: Sync {
     /// Vector from `a` to `b`.
     fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3;
+    /// `(size, size / 2)` of a periodic box whose minimum image [`Space::delta`] takes
+    /// ([`PeriodicSpace::image`]); `None` when `delta` is the plain difference.
+    fn periodic_box(&self) -> Option<(Vec3, Vec3)>;
 }
 
 /// Non-periodic space (die and open containers).
@@ -22,6 +25,10 @@ impl Space for FreeSpace {
     #[inline(always)]
     fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3 {
         b - a
+    }
+    #[inline(always)]
+    fn periodic_box(&self) -> Option<(Vec3, Vec3)> {
+        None
     }
 }
 
@@ -79,6 +86,10 @@ impl Space for PeriodicSpace {
     #[inline(always)]
     fn delta(&self, a: &Vec3, b: &Vec3) -> Vec3 {
         self.image(b - a)
+    }
+    #[inline(always)]
+    fn periodic_box(&self) -> Option<(Vec3, Vec3)> {
+        Some((self.size, self.half))
     }
 }
 

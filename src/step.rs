@@ -5,7 +5,9 @@ use crate::config::Material;
 use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
-use crate::forces::{PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces};
+use crate::forces::{
+    PairKernel, PairStep, PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces,
+};
 use crate::math::{Mat3, Vec3, principal_values};
 use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_volume, stresses};
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
@@ -272,19 +274,24 @@ impl LawVisitor for PairPass<'_> {
             dt,
             commit,
         } = self;
+        let step = PairStep {
+            mass_scaling: s,
+            dt,
+            // advancing steps leave the pairs across blocks to the integration pass
+            defer_cross: commit,
+            kernel: PairKernel::detect(),
+        };
         match (walls, commit) {
             (Walls::Periodic(p), true) => {
-                pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, s, dt, true)
+                pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, &step)
             }
             (Walls::Periodic(p), false) => {
-                pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, s, dt, false)
+                pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, &step)
             }
-            (_, true) => pair_forces::<L, FreeSpace, true>(
-                &law, &FreeSpace, bodies, f, contacts, s, dt, true,
-            ),
-            (_, false) => pair_forces::<L, FreeSpace, false>(
-                &law, &FreeSpace, bodies, f, contacts, s, dt, false,
-            ),
+            (_, true) => pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, &step),
+            (_, false) => {
+                pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, &step)
+            }
         }
     }
 }

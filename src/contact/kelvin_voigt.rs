@@ -16,6 +16,8 @@ pub struct KelvinVoigt {
     pub stiffness: f64,
     /// Damping ratio ζ.
     pub damping_ratio: f64,
+    /// ζ · 2 √k_n, so that c_n = this · √m* (eq. 9, 10), √(N/m).
+    damping_per_root_mass: f64,
 }
 
 impl KelvinVoigt {
@@ -27,18 +29,24 @@ impl KelvinVoigt {
     /// The same from √m*.
     #[inline]
     pub fn damping_from_root(&self, sqrt_reduced_mass: f64) -> f64 {
-        self.damping_ratio * 2.0 * self.stiffness.sqrt() * sqrt_reduced_mass
+        self.damping_per_root_mass * sqrt_reduced_mass
+    }
+    /// The law for stiffness k_n (N/m) and damping ratio ζ.
+    pub fn with(stiffness: f64, damping_ratio: f64) -> Self {
+        KelvinVoigt {
+            stiffness,
+            damping_ratio,
+            damping_per_root_mass: damping_ratio * 2.0 * stiffness.sqrt(),
+        }
     }
 }
 
 impl ContactLaw for KelvinVoigt {
     const NAME: &'static str = "kelvin_voigt";
+    const BRANCHLESS: bool = true;
 
     fn new(ctx: &LawContext) -> Self {
-        KelvinVoigt {
-            stiffness: ctx.material.contact_stiffness,
-            damping_ratio: ctx.material.damping_ratio,
-        }
+        KelvinVoigt::with(ctx.material.contact_stiffness, ctx.material.damping_ratio)
     }
 
     #[inline]

@@ -33,6 +33,9 @@ pub mod sintering;
 use crate::config::Material;
 
 /// History of one contact, shared by all laws so a contact can change law without losing it.
+///
+/// Every law sets `touching` when it commits a step of a contact, and a contact that comes
+/// apart is reset to the default state: `touching` is false only in the default state.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ContactState {
     /// Overlap at the previous committed step, m (for the Maxwell update).
@@ -77,6 +80,10 @@ pub struct LawContext<'a> {
 pub trait ContactLaw: Sync + Send + Sized {
     /// The name pipelines use.
     const NAME: &'static str;
+    /// Evaluating the law costs less than a mispredicted branch, and it is plain arithmetic on
+    /// any geometry: the force loop then evaluates it for every candidate pair, touching or
+    /// not, and keeps the result only for those touching (no data-dependent branch per pair).
+    const BRANCHLESS: bool = false;
     /// The law's parameters for this step.
     fn new(ctx: &LawContext) -> Self;
     /// Normal force (positive = repulsive), N. With `COMMIT` the contact's history advances

@@ -7,6 +7,9 @@ use crate::math::Vec3;
 use crate::neighbour::Space;
 use crate::neighbour::{ContactList, PairBlocks};
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 /// Structure-of-arrays view of the particles that the solver advances (Avian's "solver
 /// bodies"): filled from the ECS components, written back to them at observation points (see
 /// [`crate::components`]).
@@ -33,22 +36,74 @@ pub struct PairTally {
     pub max_relative_overlap: f64,
 }
 
-/// One candidate pair: `None` when apart (its history is reset when committing), else the unit
-/// normal from i to j, the normal force and the overlap over the smaller radius.
+/// Which implementation computes the pair loop's geometry. Both give bitwise the same
+/// results; the vector one is chosen at run time when the machine has it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairKernel {
+    /// One pair at a time, on any machine.
+    Scalar,
+    /// Four pairs at a time with AVX2 gathers, square roots and divisions (x86-64).
+    Avx2,
+}
+
+impl PairKernel {
+    /// The fastest kernel this machine runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return PairKernel::Avx2;
+        }
+        PairKernel::Scalar
+    }
+}
+
+/// The constants of one pass of the pair loop.
+#[derive(Debug, Clone, Copy)]
+pub struct PairStep {
+    /// Mass scaling factor S (the dashpots use the scaled masses).
+    pub mass_scaling: f64,
+    /// Step over which the contacts' history advances, s.
+    pub dt: f64,
+    /// Leave the pairs across blocks to [`PairBlocks::add_pending`] (see [`pair_forces`]).
+    pub defer_cross: bool,
+    /// Implementation of the geometry.
+    pub kernel: PairKernel,
+}
+
+/// Geometry of [`LANES`] consecutive candidate pairs, one array per quantity: the unit normal
+/// from i to j, the overlap `r_i + r_j − d`, the approach rate and the radii; `within[l]` is
+/// all ones when pair l touches, else 0 (and the lane's other values are not used).
+#[derive(Debug, Default, Clone, Copy)]
+#[repr(C, align(32))]
+struct Lanes {
+    n: [[f64; LANES]; 3],
+    overlap: [f64; LANES],
+    rate: [f64; LANES],
+    ri: [f64; LANES],
+    rj: [f64; LANES],
+    within: [u64; LANES],
+}
+
+/// `x` where `mask` is all ones, +0 where it is 0 (a select without a branch).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn pair<L: ContactLaw, S: Space, const COMMIT: bool>(
-    law: &L,
+fn masked(x: f64, mask: u64) -> f64 {
+    f64::from_bits(x.to_bits() & mask)
+}
+
+/// Pairs per group of the vector kernel.
+const LANES: usize = 4;
+
+/// Geometry of one candidate pair into lane 0 of `g` (`within` is 0 when apart, and then
+/// nothing else is computed).
+#[inline(always)]
+fn scalar_geometry<S: Space>(
     space: &S,
     x: &[Vec3],
     v: &[Vec3],
     r: &[f64],
     (i, j): (usize, usize),
-    s: &mut ContactState,
-    root_m: f64,
-    sqrt_s: f64,
-    dt: f64,
-) -> Option<(Vec3, f64, f64)> {
+    g: &mut Lanes,
+) {
     // SAFETY: the Verlet list was built for `x.len()` particles (checked by the caller) from
     // indices 0..n only, so i, j < n for every slice indexed here.
     let (xi, xj, ri, rj) = unsafe {
@@ -63,26 +118,21 @@ fn pair<L: ContactLaw, S: Space, const COMMIT: bool>(
     let sum = ri + rj;
     let dist2 = d.norm_squared();
     if dist2 >= sum * sum {
-        // apart: no force, and a neck or history is lost
-        if COMMIT && s.touching {
-            *s = ContactState::default();
-        }
-        return None;
+        g.within[0] = 0;
+        return;
     }
     let dist = dist2.sqrt();
     let nv = d * (1.0 / dist);
     // SAFETY: as above
     let (vi, vj) = unsafe { (v.get_unchecked(i), v.get_unchecked(j)) };
-    let g = PairGeometry {
-        overlap: sum - dist,
-        approach_rate: (vi - vj).dot(&nv),
-        r_star: ri * rj / sum,
-        r_min: ri.min(rj),
-        sqrt_reduced_mass: root_m * sqrt_s,
-        dt,
-    };
-    let fn_ = law.normal_force::<COMMIT>(&g, s);
-    Some((nv, fn_, if COMMIT { 0.0 } else { g.overlap / g.r_min }))
+    g.within[0] = !0;
+    for k in 0..3 {
+        g.n[k][0] = nv[k];
+    }
+    g.overlap[0] = sum - dist;
+    g.rate[0] = (vi - vj).dot(&nv);
+    g.ri[0] = ri;
+    g.rj[0] = rj;
 }
 
 /// What one block's pass needs besides its own slices.
@@ -94,6 +144,7 @@ struct PairInput<'a, L, S> {
     r: &'a [f64],
     sqrt_s: f64,
     dt: f64,
+    kernel: PairKernel,
 }
 
 /// The slices of a run of consecutive blocks `first..first + count`.
@@ -108,17 +159,120 @@ struct BlockRun<'a> {
     cross: &'a mut [Vec3],
 }
 
-/// The pairs of one block, in pair order: `f[i] −= F`, and `f[j] += F` when j is in the block,
-/// else F goes to the pair's cross slot.
+/// Where one block's pair forces go: `f[i] −= F`, and `f[j] += F` when j is in the block, else
+/// F goes to the pair's cross slot (the next one, in pair order).
+struct BlockSink<'a> {
+    f: &'a mut [Vec3],
+    cross: &'a mut [Vec3],
+    next_cross: usize,
+    base: usize,
+    end: usize,
+}
+
+impl BlockSink<'_> {
+    #[inline(always)]
+    fn add(&mut self, i: usize, j: usize, fv: Vec3) {
+        // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too; the block
+        // index counted one cross slot for every pair with j ≥ end
+        unsafe {
+            *self.f.get_unchecked_mut(i - self.base) -= fv;
+            if j < self.end {
+                *self.f.get_unchecked_mut(j - self.base) += fv;
+            } else {
+                *self.cross.get_unchecked_mut(self.next_cross) = fv;
+                self.next_cross += 1;
+            }
+        }
+    }
+}
+
+/// The law's force on pair `p` from lane `l` of its geometry (zero when apart, and then a
+/// committing pass drops the pair's history), as a vector on j.
 #[inline(always)]
-fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
+fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    g: &Lanes,
+    l: usize,
+    s: &mut ContactState,
+    root_m: f64,
+    force: &mut f64,
+    t: &mut PairTally,
+) -> Vec3 {
+    let mask = g.within[l];
+    let within = mask != 0;
+    if L::BRANCHLESS {
+        // the law on every lane, the result kept by a select
+        let (ri, rj) = (g.ri[l], g.rj[l]);
+        let geom = PairGeometry {
+            overlap: g.overlap[l],
+            approach_rate: g.rate[l],
+            r_star: ri * rj / (ri + rj),
+            r_min: ri.min(rj),
+            sqrt_reduced_mass: root_m * inp.sqrt_s,
+            dt: inp.dt,
+        };
+        let mut after = *s;
+        let fn_ = inp.law.normal_force::<COMMIT>(&geom, &mut after);
+        if COMMIT {
+            // apart: the history is lost — the default state, which is the only state with
+            // `touching` false (so this is what the branching path below leaves too)
+            s.prev_overlap = masked(after.prev_overlap, mask);
+            s.rest_overlap = masked(after.rest_overlap, mask);
+            s.bonded = within & after.bonded;
+            s.touching = within & after.touching;
+        } else {
+            *force = masked(fn_, mask);
+            let ov = masked(geom.overlap / geom.r_min, mask);
+            t.max_relative_overlap = t.max_relative_overlap.max(ov);
+        }
+        t.contacts += within as usize;
+        let fn_ = masked(fn_, mask);
+        return Vec3::new(
+            masked(g.n[0][l], mask) * fn_,
+            masked(g.n[1][l], mask) * fn_,
+            masked(g.n[2][l], mask) * fn_,
+        );
+    }
+    if within {
+        let (ri, rj) = (g.ri[l], g.rj[l]);
+        let geom = PairGeometry {
+            overlap: g.overlap[l],
+            approach_rate: g.rate[l],
+            r_star: ri * rj / (ri + rj),
+            r_min: ri.min(rj),
+            sqrt_reduced_mass: root_m * inp.sqrt_s,
+            dt: inp.dt,
+        };
+        let fn_ = inp.law.normal_force::<COMMIT>(&geom, s);
+        if !COMMIT {
+            *force = fn_;
+            t.max_relative_overlap = t.max_relative_overlap.max(geom.overlap / geom.r_min);
+        }
+        t.contacts += 1;
+        Vec3::new(g.n[0][l], g.n[1][l], g.n[2][l]) * fn_
+    } else {
+        // apart: no force, and a neck or history is lost
+        if COMMIT && s.touching {
+            *s = ContactState::default();
+        }
+        if !COMMIT {
+            *force = 0.0;
+        }
+        Vec3::zeros()
+    }
+}
+
+/// The pairs of one block, in pair order, into a [`BlockSink`]. With `VECTOR` the geometry of
+/// each group of [`LANES`] pairs comes from the AVX2 kernel (the caller checked that the
+/// machine has it), the last pairs' from the scalar one.
+#[inline(always)]
+fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool>(
     inp: &PairInput<L, S>,
     base: usize,
     end: usize,
     run: BlockRun,
 ) -> PairTally {
     let mut t = PairTally::default();
-    let mut c = 0;
     let BlockRun {
         pairs,
         state,
@@ -128,48 +282,81 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
         cross,
         ..
     } = run;
-    for (((&(i, j), s), fk), &root_m) in pairs
-        .iter()
-        .zip(state.iter_mut())
-        .zip(force.iter_mut())
-        .zip(sqrt_reduced_mass)
-    {
-        let (i, j) = (i as usize, j as usize);
-        let fv = match pair::<L, S, COMMIT>(
-            inp.law,
-            inp.space,
-            inp.x,
-            inp.v,
-            inp.r,
-            (i, j),
-            s,
-            root_m,
-            inp.sqrt_s,
-            inp.dt,
-        ) {
-            None => {
-                *fk = 0.0;
-                Vec3::zeros()
+    let n = pairs.len();
+    assert!(state.len() == n && force.len() == n && sqrt_reduced_mass.len() == n);
+    let mut sink = BlockSink {
+        f,
+        cross,
+        next_cross: 0,
+        base,
+        end,
+    };
+    let mut g = Lanes::default();
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if VECTOR {
+        let periodic = inp.space.periodic_box();
+        while done + LANES <= n {
+            // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below n
+            unsafe { avx2::geometry(inp.x, inp.v, inp.r, &pairs[done..], periodic, &mut g) };
+            for l in 0..LANES {
+                let p = done + l;
+                let fv = lane_force::<L, S, COMMIT>(
+                    inp,
+                    &g,
+                    l,
+                    &mut state[p],
+                    sqrt_reduced_mass[p],
+                    &mut force[p],
+                    &mut t,
+                );
+                sink.add(pairs[p].0 as usize, pairs[p].1 as usize, fv);
             }
-            Some((nv, fn_, ov)) => {
-                *fk = fn_;
-                t.contacts += 1;
-                t.max_relative_overlap = t.max_relative_overlap.max(ov);
-                nv * fn_
-            }
-        };
-        // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too
-        unsafe {
-            *f.get_unchecked_mut(i - base) -= fv;
-            if j < end {
-                *f.get_unchecked_mut(j - base) += fv;
-            } else {
-                *cross.get_unchecked_mut(c) = fv;
-                c += 1;
-            }
+            done += LANES;
         }
     }
+    for p in done..n {
+        let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+        scalar_geometry(inp.space, inp.x, inp.v, inp.r, (i, j), &mut g);
+        let fv = lane_force::<L, S, COMMIT>(
+            inp,
+            &g,
+            0,
+            &mut state[p],
+            sqrt_reduced_mass[p],
+            &mut force[p],
+            &mut t,
+        );
+        sink.add(i, j, fv);
+    }
     t
+}
+
+/// [`block_pass_in`] with the AVX2 geometry, compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn block_pass_avx2<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    base: usize,
+    end: usize,
+    run: BlockRun,
+) -> PairTally {
+    block_pass_in::<L, S, COMMIT, true>(inp, base, end, run)
+}
+
+/// One block's pass with the kernel of `inp`.
+fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    base: usize,
+    end: usize,
+    run: BlockRun,
+) -> PairTally {
+    #[cfg(target_arch = "x86_64")]
+    if inp.kernel == PairKernel::Avx2 {
+        // SAFETY: `pair_forces` chose Avx2 only on a machine that has it
+        return unsafe { block_pass_avx2::<L, S, COMMIT>(inp, base, end, run) };
+    }
+    block_pass_in::<L, S, COMMIT, false>(inp, base, end, run)
 }
 
 /// Run the blocks of `run`, halving it into two `rayon::join` tasks while `parallel`.
@@ -246,16 +433,13 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
 /// whoever calls [`PairBlocks::add_pending`] (the integration, which visits the particles
 /// anyway: one parallel pass a step less).
 #[inline(never)]
-#[allow(clippy::too_many_arguments)]
 pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     law: &L,
     space: &S,
     bodies: &SolverBodies,
     f: &mut [Vec3],
     contacts: &mut ContactList,
-    mass_scaling: f64,
-    dt: f64,
-    defer_cross: bool,
+    step: &PairStep,
 ) -> PairTally {
     let n = bodies.x.len();
     assert!(
@@ -274,9 +458,16 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         x: &bodies.x,
         v: &bodies.v,
         r: &bodies.r,
-        sqrt_s: mass_scaling.sqrt(),
-        dt,
+        sqrt_s: step.mass_scaling.sqrt(),
+        dt: step.dt,
+        // the vector kernel's gathers take i32 element offsets 3i + 2
+        kernel: if n < (i32::MAX / 3) as usize {
+            step.kernel
+        } else {
+            PairKernel::Scalar
+        },
     };
+    let defer_cross = step.defer_cross;
     let ContactList {
         pairs,
         state,
