@@ -213,6 +213,7 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         };
         let mut after = *s;
         let fn_ = inp.law.normal_force::<COMMIT>(&geom, &mut after);
+        *force = masked(fn_, mask);
         if COMMIT {
             // apart: the history is lost — the default state, which is the only state with
             // `touching` false (so this is what the branching path below leaves too)
@@ -221,7 +222,6 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
             s.bonded = within & after.bonded;
             s.touching = within & after.touching;
         } else {
-            *force = masked(fn_, mask);
             let ov = masked(geom.overlap / geom.r_min, mask);
             t.max_relative_overlap = t.max_relative_overlap.max(ov);
         }
@@ -244,8 +244,8 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
             dt: inp.dt,
         };
         let fn_ = inp.law.normal_force::<COMMIT>(&geom, s);
+        *force = fn_;
         if !COMMIT {
-            *force = fn_;
             t.max_relative_overlap = t.max_relative_overlap.max(geom.overlap / geom.r_min);
         }
         t.contacts += 1;
@@ -255,9 +255,7 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         if COMMIT && s.touching {
             *s = ContactState::default();
         }
-        if !COMMIT {
-            *force = 0.0;
-        }
+        *force = 0.0;
         Vec3::zeros()
     }
 }
