@@ -288,7 +288,9 @@ impl LawVisitor for PairPass<'_> {
             (Walls::Periodic(p), false) => {
                 pair_forces::<L, PeriodicSpace, false>(&law, p, bodies, f, contacts, &step)
             }
-            (_, true) => pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, &step),
+            (_, true) => {
+                pair_forces::<L, FreeSpace, true>(&law, &FreeSpace, bodies, f, contacts, &step)
+            }
             (_, false) => {
                 pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, &step)
             }

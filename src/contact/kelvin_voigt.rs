@@ -1,6 +1,6 @@
 //! The compaction contact: Kelvin–Voigt spring and dashpot in parallel, no tension (eq. 3–10).
 
-use super::{ContactLaw, ContactState, LawContext, PairGeometry};
+use super::{ContactLaw, ContactState, LawContext, PairGeometry, SpringDashpot};
 
 /// Kelvin–Voigt compaction law.
 ///
@@ -47,6 +47,13 @@ impl ContactLaw for KelvinVoigt {
 
     fn new(ctx: &LawContext) -> Self {
         KelvinVoigt::with(ctx.material.contact_stiffness, ctx.material.damping_ratio)
+    }
+
+    fn spring_dashpot(&self) -> Option<SpringDashpot> {
+        Some(SpringDashpot {
+            stiffness: self.stiffness,
+            damping_per_root_mass: self.damping_per_root_mass,
+        })
     }
 
     #[inline]

@@ -86,9 +86,25 @@ pub trait ContactLaw: Sync + Send + Sized {
     const BRANCHLESS: bool = false;
     /// The law's parameters for this step.
     fn new(ctx: &LawContext) -> Self;
+    /// The law as a [`SpringDashpot`], if it is one: the force loop's vector kernel then
+    /// evaluates four contacts at once with exactly the arithmetic of [`Self::normal_force`].
+    fn spring_dashpot(&self) -> Option<SpringDashpot> {
+        None
+    }
     /// Normal force (positive = repulsive), N. With `COMMIT` the contact's history advances
     /// over `g.dt`; without it the call only evaluates the force the next step would produce.
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64;
+}
+
+/// A law whose force is `F = k (u − u₀) + c₀ √m* u̇` clamped at zero, or the elastic part
+/// alone for a bonded contact, and whose committed step sets `prev_overlap = u` and `touching`
+/// and changes nothing else (the compaction law, eq. 3–10).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpringDashpot {
+    /// k, N/m.
+    pub stiffness: f64,
+    /// c₀ = ζ · 2 √k, so that the dashpot is c₀ √m*, √(N/m).
+    pub damping_per_root_mass: f64,
 }
 
 /// Something to do with whichever law is selected (monomorphised per law).

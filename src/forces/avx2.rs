@@ -4,28 +4,41 @@
 //! ([`super::pair`]) in the same order — a difference, a minimum image by comparison, a sum of
 //! squares, a square root, one division, products — and IEEE square root and division are
 //! correctly rounded in any vector width. No multiply–add is fused (FMA is not enabled), so the
-//! results are bitwise those of the scalar path (test `avx2_and_scalar_pair_loops_agree_bitwise`).
+//! results are bitwise those of the scalar path (test `vector_and_scalar_pair_loops_agree_bitwise`).
+//!
+//! The functions here carry no `target_feature` of their own: they are inlined into the pair
+//! loop's AVX2 instance (`block_pass_avx2`), so that the loop, the law and the scatter of
+//! forces are one function compiled for AVX2, and must only be called from there.
 
 use super::Lanes;
+use crate::contact::{ContactState, SpringDashpot};
 use crate::math::Vec3;
 use std::arch::x86_64::*;
+
+/// Geometry of four pairs in registers (see [`super::Lanes`] for the quantities).
+struct Geometry4 {
+    n: [__m256d; 3],
+    overlap: __m256d,
+    rate: __m256d,
+    ri: __m256d,
+    rj: __m256d,
+    within: __m256d,
+}
 
 /// Geometry of the four pairs `pairs[..4]`, every lane evaluated without a branch. `periodic`
 /// is the box `(size, half size)` of a periodic space (minimum image), `None` for free space.
 ///
 /// # Safety
-/// The machine has AVX2; `pairs` holds at least four pairs whose indices are below `x.len()`,
+/// Called from a function compiled for AVX2 on a machine that has it; `pairs` holds at least four pairs whose indices are below `x.len()`,
 /// `v.len()` and `r.len()`, and `3 × x.len()` fits an `i32`.
-#[target_feature(enable = "avx2")]
-#[inline]
-pub(super) unsafe fn geometry(
+#[inline(always)]
+unsafe fn geometry4(
     x: &[Vec3],
     v: &[Vec3],
     r: &[f64],
     pairs: &[(u32, u32)],
     periodic: Option<(Vec3, Vec3)>,
-    out: &mut Lanes,
-) {
+) -> Geometry4 {
     debug_assert!(pairs.len() >= 4);
     // SAFETY: the caller guarantees AVX2 and in-range indices; the loads read 4 pairs
     unsafe {
@@ -78,16 +91,131 @@ pub(super) unsafe fn geometry(
             _mm256_add_pd(_mm256_mul_pd(w[0], n[0]), _mm256_mul_pd(w[1], n[1])),
             _mm256_mul_pd(w[2], n[2]),
         );
-        for k in 0..3 {
-            _mm256_storeu_pd(out.n[k].as_mut_ptr(), n[k]);
+        Geometry4 {
+            n,
+            overlap: _mm256_sub_pd(sum, dist),
+            rate,
+            ri,
+            rj,
+            within,
         }
-        _mm256_storeu_pd(out.overlap.as_mut_ptr(), _mm256_sub_pd(sum, dist));
-        _mm256_storeu_pd(out.rate.as_mut_ptr(), rate);
-        _mm256_storeu_pd(out.ri.as_mut_ptr(), ri);
-        _mm256_storeu_pd(out.rj.as_mut_ptr(), rj);
+    }
+}
+
+/// Geometry of the four pairs `pairs[..4]` into `out`.
+///
+/// # Safety
+/// As [`geometry4`].
+#[inline(always)]
+pub(super) unsafe fn geometry(
+    x: &[Vec3],
+    v: &[Vec3],
+    r: &[f64],
+    pairs: &[(u32, u32)],
+    periodic: Option<(Vec3, Vec3)>,
+    out: &mut Lanes,
+) {
+    // SAFETY: as the caller guarantees
+    unsafe {
+        let g = geometry4(x, v, r, pairs, periodic);
+        for k in 0..3 {
+            _mm256_storeu_pd(out.n[k].as_mut_ptr(), g.n[k]);
+        }
+        _mm256_storeu_pd(out.overlap.as_mut_ptr(), g.overlap);
+        _mm256_storeu_pd(out.rate.as_mut_ptr(), g.rate);
+        _mm256_storeu_pd(out.ri.as_mut_ptr(), g.ri);
+        _mm256_storeu_pd(out.rj.as_mut_ptr(), g.rj);
         _mm256_storeu_si256(
             out.within.as_mut_ptr() as *mut __m256i,
-            _mm256_castpd_si256(within),
+            _mm256_castpd_si256(g.within),
         );
+    }
+}
+
+/// The slices of four consecutive pairs that [`spring_dashpot`] reads and writes.
+pub(super) struct Quad<'a> {
+    pub pairs: &'a [(u32, u32)],
+    pub state: &'a mut [ContactState],
+    pub root_m: &'a [f64],
+    pub force: &'a mut [f64],
+}
+
+/// Forces of four pairs under a [`SpringDashpot`] law, the law's arithmetic of
+/// `KelvinVoigt::normal_force` lane by lane: `F = k (u − u₀)` for a bond, else
+/// `max(k (u − u₀) + (c₀ (√m* √S)) u̇, 0)`; zero for a pair apart. Writes each pair's force, its
+/// committed history (`COMMIT`: `prev_overlap = u`, `touching`; the default state when apart)
+/// and the force vectors on j into `fv` (component k of lane l in `fv[k][l]`); returns the
+/// number of touching pairs and, when evaluating, each lane's overlap over the smaller radius
+/// (0 when apart).
+///
+/// # Safety
+/// As [`geometry4`]; every slice of `q` holds at least four pairs.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
+    law: &SpringDashpot,
+    x: &[Vec3],
+    v: &[Vec3],
+    r: &[f64],
+    periodic: Option<(Vec3, Vec3)>,
+    sqrt_s: f64,
+    q: Quad,
+    fv: &mut [[f64; 4]; 3],
+) -> (u32, [f64; 4]) {
+    debug_assert!(q.state.len() >= 4 && q.root_m.len() >= 4 && q.force.len() >= 4);
+    // SAFETY: as the caller guarantees
+    unsafe {
+        let g = geometry4(x, v, r, q.pairs, periodic);
+        let s = q.state;
+        let rest = _mm256_setr_pd(
+            s[0].rest_overlap,
+            s[1].rest_overlap,
+            s[2].rest_overlap,
+            s[3].rest_overlap,
+        );
+        let bonded = _mm256_castsi256_pd(_mm256_setr_epi64x(
+            -(s[0].bonded as i64),
+            -(s[1].bonded as i64),
+            -(s[2].bonded as i64),
+            -(s[3].bonded as i64),
+        ));
+        let elastic = _mm256_mul_pd(
+            _mm256_set1_pd(law.stiffness),
+            _mm256_sub_pd(g.overlap, rest),
+        );
+        let srm = _mm256_mul_pd(_mm256_loadu_pd(q.root_m.as_ptr()), _mm256_set1_pd(sqrt_s));
+        let c = _mm256_mul_pd(_mm256_set1_pd(law.damping_per_root_mass), srm);
+        // max(x, 0) returns 0 for a NaN x, as `f64::max` does
+        let viscous = _mm256_max_pd(
+            _mm256_add_pd(elastic, _mm256_mul_pd(c, g.rate)),
+            _mm256_setzero_pd(),
+        );
+        let fn_ = _mm256_and_pd(_mm256_blendv_pd(viscous, elastic, bonded), g.within);
+        _mm256_storeu_pd(q.force.as_mut_ptr(), fn_);
+        for k in 0..3 {
+            let nk = _mm256_and_pd(g.n[k], g.within);
+            _mm256_storeu_pd(fv[k].as_mut_ptr(), _mm256_mul_pd(nk, fn_));
+        }
+        let bits = _mm256_movemask_pd(g.within) as u32;
+        let mut ratio = [0.0; 4];
+        if COMMIT {
+            let mut prev = [0.0; 4];
+            let mut kept = [0.0; 4];
+            _mm256_storeu_pd(prev.as_mut_ptr(), _mm256_and_pd(g.overlap, g.within));
+            _mm256_storeu_pd(kept.as_mut_ptr(), _mm256_and_pd(rest, g.within));
+            for l in 0..4 {
+                let within = bits & (1 << l) != 0;
+                s[l] = ContactState {
+                    prev_overlap: prev[l],
+                    rest_overlap: kept[l],
+                    bonded: within & s[l].bonded,
+                    touching: within,
+                };
+            }
+        } else {
+            let ov = _mm256_div_pd(g.overlap, _mm256_min_pd(g.ri, g.rj));
+            _mm256_storeu_pd(ratio.as_mut_ptr(), _mm256_and_pd(ov, g.within));
+        }
+        (bits.count_ones(), ratio)
     }
 }

@@ -294,6 +294,33 @@ fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool
     #[cfg(target_arch = "x86_64")]
     if VECTOR {
         let periodic = inp.space.periodic_box();
+        if let Some(law) = inp.law.spring_dashpot() {
+            let mut fv = [[0.0; LANES]; 3];
+            while done + LANES <= n {
+                let q = avx2::Quad {
+                    pairs: &pairs[done..],
+                    state: &mut state[done..],
+                    root_m: &sqrt_reduced_mass[done..],
+                    force: &mut force[done..],
+                };
+                // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below
+                // n, and each slice holds the four pairs from `done`
+                let (touching, ratio) = unsafe {
+                    avx2::spring_dashpot::<COMMIT>(
+                        &law, inp.x, inp.v, inp.r, periodic, inp.sqrt_s, q, &mut fv,
+                    )
+                };
+                t.contacts += touching as usize;
+                for l in 0..LANES {
+                    if !COMMIT {
+                        t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
+                    }
+                    let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
+                    sink.add(i, j, Vec3::new(fv[0][l], fv[1][l], fv[2][l]));
+                }
+                done += LANES;
+            }
+        }
         while done + LANES <= n {
             // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below n
             unsafe { avx2::geometry(inp.x, inp.v, inp.r, &pairs[done..], periodic, &mut g) };

@@ -1,0 +1,151 @@
+//! The pair loop's vector kernel (AVX2, chosen at run time) gives bitwise the results of the
+//! scalar one: forces, each pair's force, the contacts' history and the tallies, for both
+//! laws, in a periodic box and in free space, committing and evaluating.
+
+use sinterdem::config::{Diffusion, Material};
+use sinterdem::contact::kelvin_voigt::KelvinVoigt;
+use sinterdem::contact::sintering::Sintering;
+use sinterdem::contact::{ContactLaw, LawContext};
+use sinterdem::forces::{PairKernel, PairStep, PairTally, SolverBodies, pair_forces};
+use sinterdem::math::Vec3;
+use sinterdem::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
+use std::path::Path;
+
+fn material() -> Material {
+    Material {
+        name: "NiAl".into(),
+        density: 5910.0,
+        contact_stiffness: 1.0e4,
+        damping_ratio: 0.2,
+        surface_energy: 1.57,
+        dihedral_angle: 129.0,
+        atomic_volume: 1.2e-29,
+        boundary_diffusion: Diffusion::Arrhenius {
+            value: 1.85e-20,
+            at: 1673.15,
+            activation_energy: 3.0e5,
+        },
+        sintering_onset: 1000.0,
+        min_neck_radius: 0.01,
+    }
+}
+
+/// The 1751-particle benchmark packing with its Verlet list; every third touching pair has a
+/// permanent overlap and every seventh is a bond, so that every branch of the laws is taken.
+fn packing() -> (SolverBodies, ContactList, f64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/data/dense_1751.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let side = sinterdem::powder::periodic_side(&text).unwrap();
+    let p = sinterdem::powder::parse_packing_csv(&text, &path).unwrap();
+    let bodies = SolverBodies {
+        x: p.iter().map(|q| q.position).collect(),
+        v: p.iter().map(|q| q.velocity).collect(),
+        f: vec![Vec3::zeros(); p.len()],
+        r: p.iter().map(|q| q.radius).collect(),
+        m: p.iter().map(|q| 5910.0 * 4.19 * q.radius.powi(3)).collect(),
+    };
+    let mut list = ContactList::default();
+    VerletList::new(2.8e-6).rebuild(
+        &bodies.x,
+        &bodies.r,
+        &bodies.m,
+        Some(Vec3::repeat(side)),
+        &mut list,
+    );
+    for (k, s) in list.state.iter_mut().enumerate() {
+        if k % 2 == 0 {
+            s.touching = true;
+            s.prev_overlap = 1e-8;
+            if k % 3 == 0 {
+                s.rest_overlap = 2e-8;
+            }
+            if k % 7 == 0 {
+                s.bonded = true;
+            }
+        }
+    }
+    (bodies, list, side)
+}
+
+fn run<L: ContactLaw, S: Space, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    kernel: PairKernel,
+) -> (Vec<Vec3>, ContactList, PairTally) {
+    let (bodies, mut list, _) = packing();
+    let mut f = vec![Vec3::zeros(); bodies.x.len()];
+    let step = PairStep {
+        mass_scaling: 3.0,
+        dt: 1e-6,
+        defer_cross: false,
+        kernel,
+    };
+    let tally = pair_forces::<L, S, COMMIT>(law, space, &bodies, &mut f, &mut list, &step);
+    (f, list, tally)
+}
+
+fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
+    v.iter()
+        .map(|a| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits()])
+        .collect()
+}
+
+fn agree<L: ContactLaw, S: Space, const COMMIT: bool>(law: &L, space: &S, what: &str) {
+    let vector = PairKernel::detect();
+    if vector == PairKernel::Scalar {
+        eprintln!("{what}: this machine has no vector kernel; only the scalar one runs");
+    }
+    let (fa, la, ta) = run::<L, S, COMMIT>(law, space, PairKernel::Scalar);
+    let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, vector);
+    assert!(
+        ta.contacts > 1000,
+        "{what}: a dense packing ({} contacts)",
+        ta.contacts
+    );
+    assert_eq!(ta.contacts, tb.contacts, "{what}: contacts");
+    assert_eq!(
+        ta.max_relative_overlap.to_bits(),
+        tb.max_relative_overlap.to_bits(),
+        "{what}: largest overlap"
+    );
+    let (ba, bb) = (bits(&fa), bits(&fb));
+    for p in 0..ba.len() {
+        assert_eq!(ba[p], bb[p], "{what}: force on particle {p}");
+    }
+    for k in 0..la.pairs.len() {
+        assert_eq!(
+            la.force[k].to_bits(),
+            lb.force[k].to_bits(),
+            "{what}: normal force of pair {k}"
+        );
+        let (sa, sb) = (la.state[k], lb.state[k]);
+        assert!(
+            sa.prev_overlap.to_bits() == sb.prev_overlap.to_bits()
+                && sa.rest_overlap.to_bits() == sb.rest_overlap.to_bits()
+                && sa.bonded == sb.bonded
+                && sa.touching == sb.touching,
+            "{what}: history of pair {k}: {sa:?} vs {sb:?}"
+        );
+    }
+}
+
+fn laws(temperature: f64) -> (KelvinVoigt, Sintering) {
+    let m = material();
+    let ctx = LawContext {
+        material: &m,
+        temperature,
+    };
+    (KelvinVoigt::new(&ctx), Sintering::new(&ctx))
+}
+
+#[test]
+fn vector_and_scalar_pair_loops_agree_bitwise() {
+    let (kv, sint) = laws(1673.15);
+    let side = packing().2;
+    let periodic = PeriodicSpace::new(Vec3::repeat(side));
+    agree::<_, _, true>(&kv, &periodic, "compaction, periodic, committing");
+    agree::<_, _, false>(&kv, &periodic, "compaction, periodic, evaluating");
+    agree::<_, _, true>(&kv, &FreeSpace, "compaction, free space, committing");
+    agree::<_, _, true>(&sint, &periodic, "sintering, periodic, committing");
+    agree::<_, _, false>(&sint, &FreeSpace, "sintering, free space, evaluating");
+}
