@@ -199,31 +199,60 @@ impl Grid<'_> {
     /// The candidate pairs `(min, max)` of particle indices whose lower cell lies in `cells`.
     /// A periodic box with an axis of fewer than three cells takes minimum images pair by pair
     /// (`S = PeriodicSpace`); otherwise the images come from the cell shifts (`S = FreeSpace`).
+    ///
+    /// Neighbour cells that follow each other in memory with the same shift (a column along
+    /// z) are scanned as one run of particles, and a candidate is appended without a branch:
+    /// with about three particles per cell, loop exits and the rare hits would otherwise
+    /// mispredict once per cell.
     fn scan<S: Space>(&self, space: &S, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
         out.clear();
         let mut near = [(0usize, Vec3::zeros()); 26];
+        let mut runs = [(0usize, 0usize, Vec3::zeros()); 27];
         for c in cells {
             let (a0, a1) = (self.start[c] as usize, self.start[c + 1] as usize);
             if a0 == a1 {
                 continue;
             }
             let m = self.upper_neighbours(c, &mut near);
+            // runs of particles: the cell's own (from a + 1, added below), then the neighbour
+            // cells, merged while they are contiguous and share a shift
+            let mut k = 0;
+            for &(cc, shift) in &near[..m] {
+                let (b0, b1) = (self.start[cc] as usize, self.start[cc + 1] as usize);
+                if k > 0 && runs[k - 1].1 == b0 && runs[k - 1].2 == shift {
+                    runs[k - 1].1 = b1;
+                } else if b0 < b1 {
+                    runs[k] = (b0, b1, shift);
+                    k += 1;
+                }
+            }
+            let next = runs[..k]
+                .iter()
+                .position(|&(b0, _, shift)| b0 == a1 && shift == Vec3::zeros());
             for a in a0..a1 {
                 let (cut_a, ia) = (self.r[a] + self.skin, self.items[a]);
                 let mut visit = |xa: &Vec3, b0: usize, b1: usize| {
+                    out.reserve(b1 - b0);
+                    let (buf, mut len) = (out.as_mut_ptr(), out.len());
                     for b in b0..b1 {
                         let d = space.delta(xa, &self.x[b]);
                         let cut = cut_a + self.r[b];
-                        if d.norm_squared() < cut * cut {
-                            let ib = self.items[b];
-                            out.push((ia.min(ib), ia.max(ib)));
-                        }
+                        let ib = self.items[b];
+                        // SAFETY: `len` stays below the capacity reserved for this run
+                        unsafe { buf.add(len).write((ia.min(ib), ia.max(ib))) };
+                        len += (d.norm_squared() < cut * cut) as usize;
                     }
+                    // SAFETY: the first `len` entries are written
+                    unsafe { out.set_len(len) };
                 };
-                visit(&self.x[a], a + 1, a1);
-                for &(cc, shift) in &near[..m] {
-                    let xa = self.x[a] - shift;
-                    visit(&xa, self.start[cc] as usize, self.start[cc + 1] as usize);
+                // the own cell's later particles, and the next cell along z when it follows
+                // without a shift
+                visit(&self.x[a], a + 1, next.map_or(a1, |q| runs[q].1));
+                for (q, &(b0, b1, shift)) in runs[..k].iter().enumerate() {
+                    if Some(q) != next {
+                        let xa = self.x[a] - shift;
+                        visit(&xa, b0, b1);
+                    }
                 }
             }
         }
