@@ -124,6 +124,7 @@ pub fn run_pipeline_partial(
     };
     drop(recorders);
     // plots and report: a problem here is a warning, never a failed run
+    #[cfg_attr(not(feature = "plots"), allow(unused_mut))]
     let mut plots = Vec::new();
     #[cfg(feature = "plots")]
     if loaded.pipeline.record.plots && !summary.samples.is_empty() {

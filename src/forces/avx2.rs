@@ -192,9 +192,9 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
         );
         let fn_ = _mm256_and_pd(_mm256_blendv_pd(viscous, elastic, bonded), g.within);
         _mm256_storeu_pd(q.force.as_mut_ptr(), fn_);
-        for k in 0..3 {
-            let nk = _mm256_and_pd(g.n[k], g.within);
-            _mm256_storeu_pd(fv[k].as_mut_ptr(), _mm256_mul_pd(nk, fn_));
+        for (out, nk) in fv.iter_mut().zip(g.n) {
+            let nk = _mm256_and_pd(nk, g.within);
+            _mm256_storeu_pd(out.as_mut_ptr(), _mm256_mul_pd(nk, fn_));
         }
         let bits = _mm256_movemask_pd(g.within) as u32;
         let mut ratio = [0.0; 4];
