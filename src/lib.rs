@@ -43,6 +43,7 @@ pub mod run;
 pub mod sim;
 pub mod step;
 pub mod units;
+pub mod workers;
 
 pub use config::{LoadedPipeline, Pipeline, load_pipeline};
 pub use error::{Error, InputError, RunError};

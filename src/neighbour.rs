@@ -15,6 +15,9 @@ pub trait Space: Sync {
     /// `(size, size / 2)` of a periodic box whose minimum image [`Space::delta`] takes
     /// ([`PeriodicSpace::image`]); `None` when `delta` is the plain difference.
     fn periodic_box(&self) -> Option<(Vec3, Vec3)>;
+    /// A position moved less than a box length brought back into the space
+    /// ([`PeriodicSpace::wrap`]; unchanged in free space).
+    fn wrap(&self, x: Vec3) -> Vec3;
 }
 
 /// Non-periodic space (die and open containers).
@@ -29,6 +32,10 @@ impl Space for FreeSpace {
     #[inline(always)]
     fn periodic_box(&self) -> Option<(Vec3, Vec3)> {
         None
+    }
+    #[inline(always)]
+    fn wrap(&self, x: Vec3) -> Vec3 {
+        x
     }
 }
 
@@ -90,6 +97,10 @@ impl Space for PeriodicSpace {
     #[inline(always)]
     fn periodic_box(&self) -> Option<(Vec3, Vec3)> {
         Some((self.size, self.half))
+    }
+    #[inline(always)]
+    fn wrap(&self, x: Vec3) -> Vec3 {
+        PeriodicSpace::wrap(self, x)
     }
 }
 

@@ -524,6 +524,7 @@ impl Simulation {
     /// Advance `steps` steps as the run loop does (the components are written back once, at
     /// the end).
     pub fn advance(&mut self, steps: u64) {
+        let _warm = crate::workers::KeepWarm::start();
         for _ in 0..steps {
             self.run_step(StepMode::Advance);
         }
@@ -663,7 +664,12 @@ impl Simulation {
         recorders: &mut [Box<dyn Recorder>],
         progress: &mut dyn Progress,
     ) -> Result<RunSummary, Error> {
-        let result = self.run_inner(recorders, progress);
+        let result = {
+            // the other threads poll for work through the run instead of sleeping between the
+            // parallel sections of each step
+            let _warm = crate::workers::KeepWarm::start();
+            self.run_inner(recorders, progress)
+        };
         self.sync_components();
         for r in recorders.iter_mut() {
             let _ = r.finish();

@@ -29,7 +29,8 @@ pub struct PhysicsStep;
 /// 4. `WallForces` — die and punch contacts (die only).
 /// 5. `BodyForces` — gravity and external forces (only where a phase asks for them).
 /// 6. `Measure` — stresses, density, energies (only when the step evaluates for a record).
-/// 7. `Integrate` — central differences with mass scaling (not when evaluating).
+/// 7. `Integrate` — central differences with mass scaling, positions wrapped into a periodic box
+///    (not when evaluating).
 /// 8. `Control` — punch servo, moving walls (not when evaluating).
 /// 9. `Clock` — process time and step count (not when evaluating).
 #[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
@@ -149,10 +150,7 @@ impl Plugin for StepPlugin {
                     .chain()
                     .in_set(StepSet::BodyForces),
                 measure.run_if(evaluating).in_set(StepSet::Measure),
-                (integrate, wrap_periodic.run_if(in_periodic_box))
-                    .chain()
-                    .run_if(advancing)
-                    .in_set(StepSet::Integrate),
+                integrate.run_if(advancing).in_set(StepSet::Integrate),
                 advance_clock.run_if(advancing).in_set(StepSet::Clock),
                 write_back.run_if(evaluating).after(StepSet::Clock),
             ),
@@ -306,8 +304,8 @@ fn contact_forces(
     material: Res<MaterialRes>,
     walls: Res<Walls>,
 ) {
+    // the force loop replaces every force (each block zeroes its own, in parallel)
     let mut f = std::mem::take(&mut bodies.f);
-    f.iter_mut().for_each(|x| *x = Vec3::zeros());
     let ctx = LawContext {
         material: &material.0,
         temperature: process.temperature,
@@ -410,7 +408,10 @@ fn integrate_in<S: Space>(
         } else {
             0.0
         };
-        (x.x.is_finite() && x.y.is_finite() && x.z.is_finite(), moved)
+        let finite = x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
+        // a periodic box keeps positions inside [0, l) (minimum images stay valid)
+        *x = space.wrap(*x);
+        (finite, moved)
     };
     // particles first..first + x.len(): the first non-finite one and the largest displacement
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
@@ -442,14 +443,6 @@ fn integrate_in<S: Space>(
     };
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
-}
-
-/// Keep positions in a periodic box inside [0, l) (minimum images stay valid).
-fn wrap_periodic(mut bodies: ResMut<SolverBodies>, walls: Res<Walls>) {
-    let Walls::Periodic(p) = &*walls else { return };
-    for x in bodies.x.iter_mut() {
-        *x = p.wrap(*x);
-    }
 }
 
 fn advance_clock(mut process: ResMut<Process>) {

@@ -394,6 +394,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
 ) -> PairTally {
     let size = blocks.size;
     if run.count == 1 {
+        run.f.fill(Vec3::zeros());
         let base = run.first * size;
         return block_pass::<L, S, COMMIT>(inp, base, (base + size).min(n), run);
     }
@@ -448,7 +449,8 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
     }
 }
 
-/// Particle–particle forces of every candidate pair, added into `f`.
+/// Particle–particle forces of every candidate pair, written into `f` (its previous contents
+/// are replaced: each block zeroes its particles' forces before its pass).
 ///
 /// The particles are cut into the fixed blocks of [`PairBlocks`] (their size depends on the
 /// particle count only). Each block's rows of pairs are one task, in parallel with more than

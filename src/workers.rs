@@ -1,0 +1,54 @@
+//! Keeping rayon's workers awake through a run of steps.
+//!
+//! A step has a few short parallel sections (the force loop's blocks, the integration, the
+//! rebuild's chunks) between serial ones (the schedule, the change check, the rebuild's counting
+//! sorts). Between sections rayon's idle workers go to sleep, and waking one through the kernel
+//! takes as long as a block of the force loop on this project's VMs: the work of a section was
+//! then mostly done by the thread that started it. While a [`KeepWarm`] lives, every other
+//! worker instead runs a job that looks for work without sleeping (`rayon::yield_now` in a
+//! loop), as OpenMP runtimes do with an active wait policy. Which thread runs which task never
+//! changes a result (see `docs/performance.md`, Threads): this is about time only.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// While alive, rayon's other workers poll for work instead of sleeping (only with more than
+/// one thread; a single thread has nothing to keep awake).
+#[derive(Debug)]
+pub struct KeepWarm {
+    stop: Arc<AtomicBool>,
+}
+
+impl KeepWarm {
+    /// Start polling on the current pool's other workers; `None` with one thread.
+    pub fn start() -> Option<Self> {
+        let threads = rayon::current_num_threads();
+        if threads < 2 {
+            return None;
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let origin = rayon::current_thread_index();
+        for _ in 0..threads - 1 {
+            let stop = Arc::clone(&stop);
+            rayon::spawn(move || {
+                // the starting thread itself may pick a poller up while it waits in a join:
+                // it must return to its own work at once
+                if rayon::current_thread_index() == origin {
+                    return;
+                }
+                while !stop.load(Ordering::Relaxed) {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::hint::spin_loop();
+                    }
+                }
+            });
+        }
+        Some(KeepWarm { stop })
+    }
+}
+
+impl Drop for KeepWarm {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
