@@ -710,12 +710,15 @@ impl PairBlocks {
         }
     }
 
+    /// The particle count from which the force loop has more than one block.
+    pub const SEVERAL_FROM: usize = 2048;
+
     /// Particles per block for `n` particles: one block below 2048 particles (two blocks would
     /// share the few pairs with many cross pairs), else 1/16 of the particles (enough blocks to
     /// share among a few threads; more would add cross pairs, which cost a slot of 24 B and a
     /// second visit each) but at least 1024.
     pub fn size_for(n: usize) -> usize {
-        if n < 2048 {
+        if n < Self::SEVERAL_FROM {
             n.max(1)
         } else {
             n.div_ceil(16).max(1024)

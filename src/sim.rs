@@ -524,7 +524,7 @@ impl Simulation {
     /// Advance `steps` steps as the run loop does (the components are written back once, at
     /// the end).
     pub fn advance(&mut self, steps: u64) {
-        let _warm = crate::workers::KeepWarm::start();
+        let _warm = crate::workers::KeepWarm::start(self.particle_count());
         for _ in 0..steps {
             self.run_step(StepMode::Advance);
         }
@@ -667,7 +667,7 @@ impl Simulation {
         let result = {
             // the other threads poll for work through the run instead of sleeping between the
             // parallel sections of each step
-            let _warm = crate::workers::KeepWarm::start();
+            let _warm = crate::workers::KeepWarm::start(self.particle_count());
             self.run_inner(recorders, progress)
         };
         self.sync_components();

@@ -9,6 +9,7 @@
 //! loop), as OpenMP runtimes do with an active wait policy. Which thread runs which task never
 //! changes a result (see `docs/performance.md`, Threads): this is about time only.
 
+use crate::neighbour::PairBlocks;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -20,10 +21,13 @@ pub struct KeepWarm {
 }
 
 impl KeepWarm {
-    /// Start polling on the current pool's other workers; `None` with one thread.
-    pub fn start() -> Option<Self> {
+    /// Start polling on the current pool's other workers for a run of steps of `particles`;
+    /// `None` with one thread, or below [`PairBlocks::SEVERAL_FROM`] particles, where the force
+    /// loop is one block and the pollers would only compete with the working thread (measured:
+    /// 10 % slower at 1751 particles).
+    pub fn start(particles: usize) -> Option<Self> {
         let threads = rayon::current_num_threads();
-        if threads < 2 {
+        if threads < 2 || particles < PairBlocks::SEVERAL_FROM {
             return None;
         }
         let stop = Arc::new(AtomicBool::new(false));
