@@ -647,13 +647,13 @@ impl ContactList {
             bl.col_start[p + 1] += bl.col_start[p];
         }
         let slots = bl.cross_start[count] as usize;
-        bl.col_slots.clear();
-        bl.col_slots.resize(slots, 0);
+        bl.slot_place.clear();
+        bl.slot_place.resize(slots, 0);
         bl.cursor.clear();
         bl.cursor.extend_from_slice(&bl.col_start[..n]);
         for (slot, j) in (0..count).flat_map(cross_of).enumerate() {
             let c = &mut bl.cursor[j];
-            bl.col_slots[*c as usize] = slot as u32;
+            bl.slot_place[slot] = *c;
             *c += 1;
         }
         bl.cross_force.clear();
@@ -677,11 +677,13 @@ pub struct PairBlocks {
     pub pair_start: Vec<u32>,
     /// Slots `cross_start[b]..cross_start[b + 1]` are block b's cross pairs, in pair order.
     pub cross_start: Vec<u32>,
-    /// `col_slots[col_start[p]..col_start[p + 1]]`: the slots of the cross pairs `(a, p)`.
+    /// `cross_force[col_start[p]..col_start[p + 1]]`: the forces of the cross pairs `(a, p)`,
+    /// in slot order.
     pub col_start: Vec<u32>,
-    /// See `col_start`.
-    pub col_slots: Vec<u32>,
-    /// Force on j of each cross pair, N (scratch of the force loop).
+    /// The place in `cross_force` of each slot (a permutation: particle by particle, each
+    /// particle's slots in slot order).
+    pub slot_place: Vec<u32>,
+    /// Force on j of each cross pair, N, by place (scratch of the force loop).
     pub cross_force: Vec<Vec3>,
     /// The force loop left the cross pairs' forces to be added (see [`PairBlocks::add_pending`]).
     pub pending: bool,
@@ -695,9 +697,9 @@ impl PairBlocks {
     pub fn add_cross(&self, first: usize, f: &mut [Vec3]) {
         for (q, fp) in f.iter_mut().enumerate() {
             let p = first + q;
-            let slots = self.col_start[p] as usize..self.col_start[p + 1] as usize;
-            for &k in &self.col_slots[slots] {
-                *fp += self.cross_force[k as usize];
+            let places = self.col_start[p] as usize..self.col_start[p + 1] as usize;
+            for c in &self.cross_force[places] {
+                *fp += *c;
             }
         }
     }

@@ -156,14 +156,31 @@ struct BlockRun<'a> {
     force: &'a mut [f64],
     sqrt_reduced_mass: &'a [f64],
     f: &'a mut [Vec3],
-    cross: &'a mut [Vec3],
+    /// Where the run's cross pairs go, in pair order (see [`PairBlocks::slot_place`]).
+    places: &'a [u32],
+    cross: CrossOut,
 }
 
+/// The cross pairs' forces (`PairBlocks::cross_force`), written by the blocks in parallel
+/// through a raw pointer: every place is written by exactly one cross pair, since the block
+/// index's `slot_place` is a permutation of the places, so no two tasks touch one element.
+#[derive(Clone, Copy)]
+struct CrossOut {
+    ptr: *mut Vec3,
+    len: usize,
+}
+
+// SAFETY: the tasks that share a `CrossOut` write disjoint elements (see above), and the array
+// is read only after they have joined
+unsafe impl Send for CrossOut {}
+unsafe impl Sync for CrossOut {}
+
 /// Where one block's pair forces go: `f[i] −= F`, and `f[j] += F` when j is in the block, else
-/// F goes to the pair's cross slot (the next one, in pair order).
+/// F goes to the place of the pair's cross slot (the next slot, in pair order).
 struct BlockSink<'a> {
     f: &'a mut [Vec3],
-    cross: &'a mut [Vec3],
+    places: &'a [u32],
+    cross: CrossOut,
     next_cross: usize,
     base: usize,
     end: usize,
@@ -173,13 +190,16 @@ impl BlockSink<'_> {
     #[inline(always)]
     fn add(&mut self, i: usize, j: usize, fv: Vec3) {
         // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too; the block
-        // index counted one cross slot for every pair with j ≥ end
+        // index gave every pair with j ≥ end a slot, whose place is below the array's length
+        // and written by this pair only (see `CrossOut`)
         unsafe {
             *self.f.get_unchecked_mut(i - self.base) -= fv;
             if j < self.end {
                 *self.f.get_unchecked_mut(j - self.base) += fv;
             } else {
-                *self.cross.get_unchecked_mut(self.next_cross) = fv;
+                let k = *self.places.get_unchecked(self.next_cross) as usize;
+                debug_assert!(k < self.cross.len);
+                self.cross.ptr.add(k).write(fv);
                 self.next_cross += 1;
             }
         }
@@ -277,6 +297,7 @@ fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool
         force,
         sqrt_reduced_mass,
         f,
+        places,
         cross,
         ..
     } = run;
@@ -284,6 +305,7 @@ fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool
     assert!(state.len() == n && force.len() == n && sqrt_reduced_mass.len() == n);
     let mut sink = BlockSink {
         f,
+        places,
         cross,
         next_cross: 0,
         base,
@@ -411,7 +433,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
     let (force_a, force_b) = run.force.split_at_mut(pm);
     let (rm_a, rm_b) = run.sqrt_reduced_mass.split_at(pm);
     let (f_a, f_b) = run.f.split_at_mut(half * size);
-    let (cross_a, cross_b) = run.cross.split_at_mut(cm - c0);
+    let (places_a, places_b) = run.places.split_at(cm - c0);
     let a = BlockRun {
         first: run.first,
         count: half,
@@ -420,7 +442,8 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
         force: force_a,
         sqrt_reduced_mass: rm_a,
         f: f_a,
-        cross: cross_a,
+        places: places_a,
+        cross: run.cross,
     };
     let b = BlockRun {
         first: mid,
@@ -430,7 +453,8 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
         force: force_b,
         sqrt_reduced_mass: rm_b,
         f: f_b,
-        cross: cross_b,
+        places: places_b,
+        cross: run.cross,
     };
     let (ta, tb) = if parallel {
         rayon::join(
@@ -514,14 +538,19 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         force,
         sqrt_reduced_mass,
         f,
-        cross: &mut cross,
+        places: &blocks.slot_place,
+        cross: CrossOut {
+            ptr: cross.as_mut_ptr(),
+            len: cross.len(),
+        },
     };
     let tally = block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel);
     blocks.cross_force = cross;
     let has_cross = !blocks.cross_force.is_empty();
     blocks.pending = defer_cross && has_cross;
     if has_cross && !defer_cross {
-        // the cross pairs, per particle in slot order (a single block has none: no pass)
+        // the cross pairs, per particle in slot order (a single block has none: no pass); the
+        // tasks that wrote them have joined
         let add = |(b, chunk): (usize, &mut [Vec3])| blocks.add_cross(b * blocks.size, chunk);
         if parallel {
             use rayon::prelude::*;
