@@ -2,7 +2,9 @@
 //! scalar one: forces, each pair's force, the contacts' history and the tallies, for both
 //! laws, in a periodic box and in free space, committing and evaluating.
 
-use sinterdem::config::{Diffusion, Material};
+mod common;
+
+use sinterdem::config::Material;
 use sinterdem::contact::kelvin_voigt::KelvinVoigt;
 use sinterdem::contact::sintering::Sintering;
 use sinterdem::contact::{ContactLaw, LawContext};
@@ -11,23 +13,9 @@ use sinterdem::math::Vec3;
 use sinterdem::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
 use std::path::Path;
 
+/// The tests' NiAl-like material (its RON block from `common`).
 fn material() -> Material {
-    Material {
-        name: "NiAl".into(),
-        density: 5910.0,
-        contact_stiffness: 1.0e4,
-        damping_ratio: 0.2,
-        surface_energy: 1.57,
-        dihedral_angle: 129.0,
-        atomic_volume: 1.2e-29,
-        boundary_diffusion: Diffusion::Arrhenius {
-            value: 1.85e-20,
-            at: 1673.15,
-            activation_energy: 3.0e5,
-        },
-        sintering_onset: 1000.0,
-        min_neck_radius: 0.01,
-    }
+    ron::from_str(&common::material(0.2)).expect("the tests' material block parses")
 }
 
 /// The 1751-particle benchmark packing with its Verlet list; every third touching pair has a

@@ -220,17 +220,17 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
 ) -> Vec3 {
     let mask = g.within[l];
     let within = mask != 0;
+    let (ri, rj) = (g.ri[l], g.rj[l]);
+    let geom = PairGeometry {
+        overlap: g.overlap[l],
+        approach_rate: g.rate[l],
+        r_star: ri * rj / (ri + rj),
+        r_min: ri.min(rj),
+        sqrt_reduced_mass: root_m * inp.sqrt_s,
+        dt: inp.dt,
+    };
     if L::BRANCHLESS {
         // the law on every lane, the result kept by a select
-        let (ri, rj) = (g.ri[l], g.rj[l]);
-        let geom = PairGeometry {
-            overlap: g.overlap[l],
-            approach_rate: g.rate[l],
-            r_star: ri * rj / (ri + rj),
-            r_min: ri.min(rj),
-            sqrt_reduced_mass: root_m * inp.sqrt_s,
-            dt: inp.dt,
-        };
         let mut after = *s;
         let fn_ = inp.law.normal_force::<COMMIT>(&geom, &mut after);
         *force = masked(fn_, mask);
@@ -254,15 +254,6 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         );
     }
     if within {
-        let (ri, rj) = (g.ri[l], g.rj[l]);
-        let geom = PairGeometry {
-            overlap: g.overlap[l],
-            approach_rate: g.rate[l],
-            r_star: ri * rj / (ri + rj),
-            r_min: ri.min(rj),
-            sqrt_reduced_mass: root_m * inp.sqrt_s,
-            dt: inp.dt,
-        };
         let fn_ = inp.law.normal_force::<COMMIT>(&geom, s);
         *force = fn_;
         if !COMMIT {
