@@ -101,13 +101,7 @@ fn skipped_work(c: &mut Criterion) {
     use sinterdem::forces::{DieGeometry, PairKernel, PairStep, SolverBodies, pair_forces};
     use sinterdem::neighbour::PeriodicSpace;
     let (p, side) = dense_1751();
-    let bodies = SolverBodies {
-        x: p.iter().map(|q| q.position).collect(),
-        v: p.iter().map(|q| q.velocity).collect(),
-        f: vec![Vec3::zeros(); p.len()],
-        r: p.iter().map(|q| q.radius).collect(),
-        m: p.iter().map(|q| 5910.0 * 4.19 * q.radius.powi(3)).collect(),
-    };
+    let bodies = SolverBodies::from_packing(&p, 5910.0);
     let mut list = ContactList::default();
     let mut verlet = VerletList::new(2.8e-6);
     let l = Vec3::repeat(side);

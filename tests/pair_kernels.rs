@@ -25,13 +25,7 @@ fn packing() -> (SolverBodies, ContactList, f64) {
     let text = std::fs::read_to_string(&path).unwrap();
     let side = sinterdem::powder::periodic_side(&text).unwrap();
     let p = sinterdem::powder::parse_packing_csv(&text, &path).unwrap();
-    let bodies = SolverBodies {
-        x: p.iter().map(|q| q.position).collect(),
-        v: p.iter().map(|q| q.velocity).collect(),
-        f: vec![Vec3::zeros(); p.len()],
-        r: p.iter().map(|q| q.radius).collect(),
-        m: p.iter().map(|q| 5910.0 * 4.19 * q.radius.powi(3)).collect(),
-    };
+    let bodies = SolverBodies::from_packing(&p, 5910.0);
     let mut list = ContactList::default();
     VerletList::new(2.8e-6).rebuild(
         &bodies.x,

@@ -27,6 +27,23 @@ pub struct SolverBodies {
     pub m: Vec<f64>,
 }
 
+impl SolverBodies {
+    /// The solver view of a packing of spheres of `density` (kg/m³), with zero forces.
+    pub fn from_packing(particles: &[crate::powder::ParticleInit], density: f64) -> Self {
+        let volume = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        SolverBodies {
+            x: particles.iter().map(|q| q.position).collect(),
+            v: particles.iter().map(|q| q.velocity).collect(),
+            f: vec![Vec3::zeros(); particles.len()],
+            r: particles.iter().map(|q| q.radius).collect(),
+            m: particles
+                .iter()
+                .map(|q| density * volume(q.radius))
+                .collect(),
+        }
+    }
+}
+
 /// Counts from one pass of the pair loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PairTally {
