@@ -1,7 +1,8 @@
-//! The pair loop's geometry four pairs at a time with AVX2 (x86-64, detected at run time).
+//! The pair loop four pairs at a time with AVX2 (x86-64, detected at run time): the geometry,
+//! and for a spring–dashpot law the forces and the history too.
 //!
 //! Every lane performs exactly the floating-point operations of the scalar path
-//! ([`super::pair`]) in the same order — a difference, a minimum image by comparison, a sum of
+//! (`scalar_geometry`, then the law through `lane_force`) in the same order — a difference, a minimum image by comparison, a sum of
 //! squares, a square root, one division, products — and IEEE square root and division are
 //! correctly rounded in any vector width. No multiply–add is fused (FMA is not enabled), so the
 //! results are bitwise those of the scalar path (test `vector_and_scalar_pair_loops_agree_bitwise`).
@@ -14,6 +15,13 @@ use super::Lanes;
 use crate::contact::{ContactState, SpringDashpot};
 use crate::math::Vec3;
 use std::arch::x86_64::*;
+
+// the pairs are read as eight consecutive u32, (i, j) each
+const _: () = assert!(
+    std::mem::size_of::<(u32, u32)>() == 8
+        && std::mem::offset_of!((u32, u32), 0) == 0
+        && std::mem::offset_of!((u32, u32), 1) == 4
+);
 
 /// Geometry of four pairs in registers (see [`super::Lanes`] for the quantities).
 struct Geometry4 {
@@ -29,8 +37,9 @@ struct Geometry4 {
 /// is the box `(size, half size)` of a periodic space (minimum image), `None` for free space.
 ///
 /// # Safety
-/// Called from a function compiled for AVX2 on a machine that has it; `pairs` holds at least four pairs whose indices are below `x.len()`,
-/// `v.len()` and `r.len()`, and `3 × x.len()` fits an `i32`.
+/// Called from a function compiled for AVX2 on a machine that has it; `pairs` holds at least
+/// four pairs whose indices are below `x.len()`, `v.len()` and `r.len()`, and `3 × x.len()`
+/// fits an `i32`.
 #[inline(always)]
 unsafe fn geometry4(
     x: &[Vec3],
