@@ -115,7 +115,22 @@ impl Progress for Bar {
     }
 }
 
+/// Fix glibc's mmap threshold at its default 128 KiB. glibc raises the threshold each time a
+/// mapped block is freed (up to 32 MiB): after the packing's text is freed, the next buffers of
+/// up to 32 MiB (positions, velocities, forces of 10⁶ particles) would come from the heap, and
+/// heap memory freed between live blocks is not given back — the peak resident memory then
+/// depended on the order of allocations (978 or 1025 bytes per particle at 9·10⁵ particles for
+/// the same buffers; 961 with the threshold fixed).
+fn fix_mmap_threshold() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets an allocator parameter; it is called before any thread starts
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+    }
+}
+
 fn main() -> ExitCode {
+    fix_mmap_threshold();
     let cli = Cli::parse();
     // the whole command runs on a worker of the pool, so that the step's serial parts and its
     // parallel force loop share the same threads instead of competing for the cores
