@@ -249,8 +249,8 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
     if L::BRANCHLESS {
         // the law on every lane, the result kept by a select
         let mut after = *s;
-        let fn_ = inp.law.normal_force::<COMMIT>(&geom, &mut after);
-        *force = masked(fn_, mask);
+        let fn_ = masked(inp.law.normal_force::<COMMIT>(&geom, &mut after), mask);
+        *force = fn_;
         if COMMIT {
             // apart: the history is lost — the default state, which is the only state with
             // `touching` false (so this is what the branching path below leaves too)
@@ -263,7 +263,6 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
             t.max_relative_overlap = t.max_relative_overlap.max(ov);
         }
         t.contacts += within as usize;
-        let fn_ = masked(fn_, mask);
         return Vec3::new(
             masked(g.n[0][l], mask) * fn_,
             masked(g.n[1][l], mask) * fn_,
