@@ -3,6 +3,11 @@
 //! A contact law is one file implementing [`ContactLaw`] and one line in `contact_laws!`
 //! below, which registers it under the name pipelines use (`contact: "kelvin_voigt"`).
 //! The force loop is generic over the law, so there is no dynamic dispatch per contact.
+//! Two optional items make a law faster without changing its results: `BRANCHLESS` (cheap
+//! arithmetic: evaluated on every candidate pair and kept by a mask) and `spring_dashpot` (a
+//! law of that form is evaluated four contacts at a time by the AVX2 kernel,
+//! `forces/avx2.rs`); the test `vector_and_scalar_pair_loops_agree_bitwise` holds a law to
+//! both.
 //!
 //! | name | file | model |
 //! |---|---|---|
