@@ -93,10 +93,6 @@ pub fn advancing(p: Res<Process>) -> bool {
 pub fn in_die(w: Res<Walls>) -> bool {
     w.is_die()
 }
-/// Whether the container is a periodic box.
-pub fn in_periodic_box(w: Res<Walls>) -> bool {
-    matches!(*w, Walls::Periodic(_))
-}
 /// Whether gravity is on in this phase.
 pub fn gravity_on(p: Res<Process>) -> bool {
     p.gravity.is_some()

@@ -18,10 +18,12 @@ fn material() -> Material {
     ron::from_str(&common::material(0.2)).expect("the tests' material block parses")
 }
 
-/// The 1751-particle benchmark packing with its Verlet list; every third touching pair has a
-/// permanent overlap and every seventh is a bond, so that every branch of the laws is taken.
-fn packing() -> (SolverBodies, ContactList, f64) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/data/dense_1751.csv");
+/// The benchmark packing of `n` particles with its Verlet list; every third touching pair has
+/// a permanent overlap and every seventh is a bond, so that every branch of the laws is taken.
+/// From 2048 particles the force loop cuts the particles into blocks, so that pairs across
+/// blocks take their second path (a cross slot).
+fn packing(n: usize) -> (SolverBodies, ContactList, f64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("bench/data/dense_{n}.csv"));
     let text = std::fs::read_to_string(&path).unwrap();
     let side = sinterdem::powder::periodic_side(&text).unwrap();
     let p = sinterdem::powder::parse_packing_csv(&text, &path).unwrap();
@@ -52,9 +54,10 @@ fn packing() -> (SolverBodies, ContactList, f64) {
 fn run<L: ContactLaw, S: Space, const COMMIT: bool>(
     law: &L,
     space: &S,
+    n: usize,
     kernel: PairKernel,
 ) -> (Vec<Vec3>, ContactList, PairTally) {
-    let (bodies, mut list, _) = packing();
+    let (bodies, mut list, _) = packing(n);
     let mut f = vec![Vec3::zeros(); bodies.x.len()];
     let step = PairStep {
         mass_scaling: 3.0,
@@ -72,19 +75,25 @@ fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
         .collect()
 }
 
-fn agree<L: ContactLaw, S: Space, const COMMIT: bool>(law: &L, space: &S, what: &str) {
+fn agree<L: ContactLaw, S: Space, const COMMIT: bool>(law: &L, space: &S, n: usize, what: &str) {
     let vector = PairKernel::detect();
     if vector == PairKernel::Scalar {
         eprintln!("{what}: this machine has no vector kernel; only the scalar one runs");
     }
-    let (fa, la, ta) = run::<L, S, COMMIT>(law, space, PairKernel::Scalar);
-    let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, vector);
+    let (fa, la, ta) = run::<L, S, COMMIT>(law, space, n, PairKernel::Scalar);
+    let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, n, vector);
     assert!(
         ta.contacts > 1000,
         "{what}: a dense packing ({} contacts)",
         ta.contacts
     );
     assert_eq!(ta.contacts, tb.contacts, "{what}: contacts");
+    if n >= 2048 {
+        assert!(
+            !la.blocks.cross_force.is_empty() && !lb.blocks.cross_force.is_empty(),
+            "{what}: pairs across blocks"
+        );
+    }
     assert_eq!(
         ta.max_relative_overlap.to_bits(),
         tb.max_relative_overlap.to_bits(),
@@ -123,11 +132,14 @@ fn laws(temperature: f64) -> (KelvinVoigt, Sintering) {
 #[test]
 fn vector_and_scalar_pair_loops_agree_bitwise() {
     let (kv, sint) = laws(1673.15);
-    let side = packing().2;
-    let periodic = PeriodicSpace::new(Vec3::repeat(side));
-    agree::<_, _, true>(&kv, &periodic, "compaction, periodic, committing");
-    agree::<_, _, false>(&kv, &periodic, "compaction, periodic, evaluating");
-    agree::<_, _, true>(&kv, &FreeSpace, "compaction, free space, committing");
-    agree::<_, _, true>(&sint, &periodic, "sintering, periodic, committing");
-    agree::<_, _, false>(&sint, &FreeSpace, "sintering, free space, evaluating");
+    let periodic = |n| PeriodicSpace::new(Vec3::repeat(packing(n).2));
+    let p1751 = periodic(1751);
+    agree::<_, _, true>(&kv, &p1751, 1751, "compaction, periodic, committing");
+    agree::<_, _, false>(&kv, &p1751, 1751, "compaction, periodic, evaluating");
+    agree::<_, _, true>(&kv, &FreeSpace, 1751, "compaction, free space, committing");
+    agree::<_, _, true>(&sint, &p1751, 1751, "sintering, periodic, committing");
+    agree::<_, _, false>(&sint, &FreeSpace, 1751, "sintering, free space, evaluating");
+    let p10000 = periodic(10000);
+    agree::<_, _, true>(&kv, &p10000, 10000, "compaction, blocks, committing");
+    agree::<_, _, true>(&sint, &p10000, 10000, "sintering, blocks, committing");
 }

@@ -66,11 +66,23 @@ pub enum PairKernel {
 impl PairKernel {
     /// The fastest kernel this machine runs.
     pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return PairKernel::Avx2;
+        if PairKernel::Avx2.runs_here() {
+            PairKernel::Avx2
+        } else {
+            PairKernel::Scalar
         }
-        PairKernel::Scalar
+    }
+
+    /// Whether this machine has the instructions the kernel needs (detected at run time; the
+    /// result is cached by the standard library).
+    pub fn runs_here(self) -> bool {
+        match self {
+            PairKernel::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            PairKernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            PairKernel::Avx2 => false,
+        }
     }
 }
 
@@ -83,13 +95,15 @@ pub struct PairStep {
     pub dt: f64,
     /// Leave the pairs across blocks to [`PairBlocks::add_pending`] (see [`pair_forces`]).
     pub defer_cross: bool,
-    /// Implementation of the geometry.
+    /// Implementation of the geometry (one this machine cannot run falls back to
+    /// [`PairKernel::Scalar`]).
     pub kernel: PairKernel,
 }
 
 /// Geometry of [`LANES`] consecutive candidate pairs, one array per quantity: the unit normal
 /// from i to j, the overlap `r_i + r_j − d`, the approach rate and the radii; `within[l]` is
-/// all ones when pair l touches, else 0 (and the lane's other values are not used).
+/// all ones when pair l touches, else 0 (and then the lane's other values are stale: they are
+/// read only under the mask).
 #[derive(Debug, Default, Clone, Copy)]
 #[repr(C, align(32))]
 struct Lanes {
@@ -350,38 +364,37 @@ fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool
                 done += LANES;
             }
         }
-        while done + LANES <= n {
-            // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below n
-            unsafe { avx2::geometry(inp.x, inp.v, inp.r, &pairs[done..], periodic, &mut g) };
-            for l in 0..LANES {
-                let p = done + l;
-                let fv = lane_force::<L, S, COMMIT>(
-                    inp,
-                    &g,
-                    l,
-                    &mut state[p],
-                    sqrt_reduced_mass[p],
-                    &mut force[p],
-                    &mut t,
-                );
-                sink.add(pairs[p].0 as usize, pairs[p].1 as usize, fv);
-            }
-            done += LANES;
-        }
     }
-    for p in done..n {
-        let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
-        scalar_geometry(inp.space, inp.x, inp.v, inp.r, (i, j), &mut g);
-        let fv = lane_force::<L, S, COMMIT>(
-            inp,
-            &g,
-            0,
-            &mut state[p],
-            sqrt_reduced_mass[p],
-            &mut force[p],
-            &mut t,
-        );
-        sink.add(i, j, fv);
+    // the other laws, and the last pairs: a group of four from the vector geometry while one
+    // is left (with `VECTOR`), else one pair from the scalar geometry
+    while done < n {
+        let lanes = if cfg!(target_arch = "x86_64") && VECTOR && done + LANES <= n {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below n
+            unsafe {
+                let periodic = inp.space.periodic_box();
+                avx2::geometry(inp.x, inp.v, inp.r, &pairs[done..], periodic, &mut g);
+            }
+            LANES
+        } else {
+            let ij = (pairs[done].0 as usize, pairs[done].1 as usize);
+            scalar_geometry(inp.space, inp.x, inp.v, inp.r, ij, &mut g);
+            1
+        };
+        for l in 0..lanes {
+            let p = done + l;
+            let fv = lane_force::<L, S, COMMIT>(
+                inp,
+                &g,
+                l,
+                &mut state[p],
+                sqrt_reduced_mass[p],
+                &mut force[p],
+                &mut t,
+            );
+            sink.add(pairs[p].0 as usize, pairs[p].1 as usize, fv);
+        }
+        done += lanes;
     }
     t
 }
@@ -407,7 +420,7 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
 ) -> PairTally {
     #[cfg(target_arch = "x86_64")]
     if inp.kernel == PairKernel::Avx2 {
-        // SAFETY: `pair_forces` chose Avx2 only on a machine that has it
+        // SAFETY: `pair_forces` keeps Avx2 only on a machine that has it (`runs_here`)
         return unsafe { block_pass_avx2::<L, S, COMMIT>(inp, base, end, run) };
     }
     block_pass_in::<L, S, COMMIT, false>(inp, base, end, run)
@@ -518,8 +531,9 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         r: &bodies.r,
         sqrt_s: step.mass_scaling.sqrt(),
         dt: step.dt,
-        // the vector kernel's gathers take i32 element offsets 3i + 2
-        kernel: if n < (i32::MAX / 3) as usize {
+        // the vector kernel's gathers take i32 element offsets 3i + 2; a kernel is used only on
+        // a machine that has its instructions (`block_pass` relies on it)
+        kernel: if n < (i32::MAX / 3) as usize && step.kernel.runs_here() {
             step.kernel
         } else {
             PairKernel::Scalar
