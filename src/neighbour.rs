@@ -155,11 +155,18 @@ struct Grid<'a> {
     shifts: bool,
     size: Vec3,
     start: &'a [u32],
+    /// Particle indices, coordinates (one array per axis) and radii in cell order, each with
+    /// [`SCAN_PAD`] entries past the last particle (read, never kept, by the vector scan).
     items: &'a [u32],
-    x: &'a [Vec3],
+    x: [&'a [f64]; 3],
     r: &'a [f64],
     skin: f64,
+    /// Scan four candidates at a time with AVX2 (the machine has it; free-space distances).
+    vector: bool,
 }
+
+/// Entries past the last particle in the arrays the cell scan reads.
+const SCAN_PAD: usize = 4;
 
 impl Grid<'_> {
     /// The neighbour cells of cell `c` with a larger index, each once, with the shift that
@@ -216,6 +223,43 @@ impl Grid<'_> {
     /// with about three particles per cell, loop exits and the rare hits would otherwise
     /// mispredict once per cell.
     fn scan<S: Space>(&self, space: &S, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
+        #[cfg(target_arch = "x86_64")]
+        if self.vector {
+            // SAFETY: `vector` is set only on a machine with AVX2, and only for free-space
+            // distances (the cell shifts give the images)
+            unsafe { self.scan_avx2(cells, out) };
+            return self.trim(out);
+        }
+        self.scan_in::<S, false>(space, cells, out);
+        self.trim(out);
+    }
+
+    /// [`Grid::scan`] with the four-candidate inner loop, compiled for AVX2.
+    ///
+    /// # Safety
+    /// The machine has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn scan_avx2(&self, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
+        self.scan_in::<FreeSpace, true>(&FreeSpace, cells, out);
+    }
+
+    /// The buffer is kept for the next rebuild: cap the slack its growth by doubling left.
+    fn trim(&self, out: &mut Vec<(u32, u32)>) {
+        if out.capacity() > out.len() + out.len() / 8 + 64 {
+            out.shrink_to(out.len() + out.len() / 16 + 64);
+        }
+    }
+
+    /// The scan; with `VECTOR` (free space, AVX2 checked by the caller) four candidates at a
+    /// time.
+    #[inline(always)]
+    fn scan_in<S: Space, const VECTOR: bool>(
+        &self,
+        space: &S,
+        cells: std::ops::Range<usize>,
+        out: &mut Vec<(u32, u32)>,
+    ) {
         out.clear();
         let mut near = [(0usize, Vec3::zeros()); 26];
         let mut runs = [(0usize, 0usize, Vec3::zeros()); 27];
@@ -242,37 +286,152 @@ impl Grid<'_> {
                 .position(|&(b0, _, shift)| b0 == a1 && shift == Vec3::zeros());
             for a in a0..a1 {
                 let (cut_a, ia) = (self.r[a] + self.skin, self.items[a]);
-                let mut visit = |xa: &Vec3, b0: usize, b1: usize| {
-                    out.reserve(b1 - b0);
-                    let (buf, mut len) = (out.as_mut_ptr(), out.len());
-                    for b in b0..b1 {
-                        let d = space.delta(xa, &self.x[b]);
-                        let cut = cut_a + self.r[b];
-                        let ib = self.items[b];
-                        // SAFETY: `len` stays below the capacity reserved for this run
-                        unsafe { buf.add(len).write((ia.min(ib), ia.max(ib))) };
-                        len += (d.norm_squared() < cut * cut) as usize;
-                    }
-                    // SAFETY: the first `len` entries are written
-                    unsafe { out.set_len(len) };
-                };
                 // the own cell's later particles, and the next cell along z when it follows
                 // without a shift
-                visit(&self.x[a], a + 1, next.map_or(a1, |q| runs[q].1));
+                let x_a = Vec3::new(self.x[0][a], self.x[1][a], self.x[2][a]);
+                self.visit::<S, VECTOR>(
+                    space,
+                    &x_a,
+                    cut_a,
+                    ia,
+                    a + 1,
+                    next.map_or(a1, |q| runs[q].1),
+                    out,
+                );
                 for (q, &(b0, b1, shift)) in runs[..k].iter().enumerate() {
                     if Some(q) != next {
-                        let xa = self.x[a] - shift;
-                        visit(&xa, b0, b1);
+                        let xa = x_a - shift;
+                        self.visit::<S, VECTOR>(space, &xa, cut_a, ia, b0, b1, out);
                     }
                 }
             }
         }
-        // the buffer is kept for the next rebuild: cap the slack its growth by doubling left
-        if out.capacity() > out.len() + out.len() / 8 + 64 {
-            out.shrink_to(out.len() + out.len() / 16 + 64);
+    }
+
+    /// The candidates `(min, max)` of particle `ia` at `xa` (cut `r_a + skin`) among the
+    /// particles `b0..b1` of the cell order, appended to `out` without a branch per candidate;
+    /// with `VECTOR` four at a time (the caller checked AVX2).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn visit<S: Space, const VECTOR: bool>(
+        &self,
+        space: &S,
+        xa: &Vec3,
+        cut_a: f64,
+        ia: u32,
+        b0: usize,
+        b1: usize,
+        out: &mut Vec<(u32, u32)>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if VECTOR {
+            // SAFETY: the caller checked AVX2; the arrays hold SCAN_PAD entries past every run
+            return unsafe { self.visit4(xa, cut_a, ia, b0, b1, out) };
+        }
+        out.reserve(b1 - b0);
+        let (buf, mut len) = (out.as_mut_ptr(), out.len());
+        for b in b0..b1 {
+            let xb = Vec3::new(self.x[0][b], self.x[1][b], self.x[2][b]);
+            let d = space.delta(xa, &xb);
+            let cut = cut_a + self.r[b];
+            let ib = self.items[b];
+            // SAFETY: `len` stays below the capacity reserved for this run
+            unsafe { buf.add(len).write((ia.min(ib), ia.max(ib))) };
+            len += (d.norm_squared() < cut * cut) as usize;
+        }
+        // SAFETY: the first `len` entries are written
+        unsafe { out.set_len(len) };
+    }
+
+    /// The candidates `(min, max)` of particle `ia` at `xa` (cut `r_a + skin`) among the
+    /// particles `b0..b1` of the cell order, four at a time: the scalar loop's arithmetic lane
+    /// by lane (the same list), the hits packed to the front by a permutation from
+    /// [`COMPRESS`] and appended without a branch.
+    ///
+    /// # Safety
+    /// Called from a function compiled for AVX2; the grid's arrays hold [`SCAN_PAD`] entries
+    /// past `b1`.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn visit4(
+        &self,
+        xa: &Vec3,
+        cut_a: f64,
+        ia: u32,
+        b0: usize,
+        b1: usize,
+        out: &mut Vec<(u32, u32)>,
+    ) {
+        use std::arch::x86_64::*;
+        debug_assert!(b1 + SCAN_PAD <= self.r.len() && b1 + SCAN_PAD <= self.items.len());
+        // room for the last group's four stores past the hits
+        out.reserve(b1 - b0 + SCAN_PAD);
+        // SAFETY: AVX2 as the caller guarantees; loads read b..b + 4 < b1 + SCAN_PAD; stores
+        // write four pairs at `len` ≤ len₀ + (b − b0) within the capacity reserved above
+        unsafe {
+            let (buf, mut len) = (out.as_mut_ptr() as *mut __m256i, out.len());
+            let a = [
+                _mm256_set1_pd(xa.x),
+                _mm256_set1_pd(xa.y),
+                _mm256_set1_pd(xa.z),
+            ];
+            let cut_a = _mm256_set1_pd(cut_a);
+            let ia = _mm_set1_epi32(ia as i32);
+            let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+            let mut b = b0;
+            while b < b1 {
+                let d = [
+                    _mm256_sub_pd(_mm256_loadu_pd(self.x[0].as_ptr().add(b)), a[0]),
+                    _mm256_sub_pd(_mm256_loadu_pd(self.x[1].as_ptr().add(b)), a[1]),
+                    _mm256_sub_pd(_mm256_loadu_pd(self.x[2].as_ptr().add(b)), a[2]),
+                ];
+                let cut = _mm256_add_pd(cut_a, _mm256_loadu_pd(self.r.as_ptr().add(b)));
+                let d2 = _mm256_add_pd(
+                    _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+                    _mm256_mul_pd(d[2], d[2]),
+                );
+                let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut));
+                // lanes past b1 belong to the next run (or the padding)
+                let inside = _mm256_cmpgt_epi64(_mm256_set1_epi64x((b1 - b) as i64), lane);
+                let mask =
+                    _mm256_movemask_pd(_mm256_and_pd(hit, _mm256_castsi256_pd(inside))) as usize;
+                let ib = _mm_loadu_si128(self.items.as_ptr().add(b) as *const __m128i);
+                let (lo, hi) = (_mm_min_epu32(ia, ib), _mm_max_epu32(ia, ib));
+                let pairs =
+                    _mm256_setr_m128i(_mm_unpacklo_epi32(lo, hi), _mm_unpackhi_epi32(lo, hi));
+                let packed = _mm256_permutevar8x32_epi32(
+                    pairs,
+                    _mm256_loadu_si256(COMPRESS[mask].as_ptr() as *const __m256i),
+                );
+                _mm256_storeu_si256((buf as *mut (u32, u32)).add(len) as *mut __m256i, packed);
+                len += mask.count_ones() as usize;
+                b += 4;
+            }
+            out.set_len(len);
         }
     }
 }
+
+/// For each 4-bit mask of hits, the permutation of eight u32 (four pairs) that moves the hit
+/// pairs to the front in order.
+#[cfg(target_arch = "x86_64")]
+static COMPRESS: [[u32; 8]; 16] = {
+    let mut t = [[0u32; 8]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let (mut k, mut l) = (0, 0);
+        while l < 4 {
+            if m & (1 << l) != 0 {
+                t[m][2 * k] = 2 * l as u32;
+                t[m][2 * k + 1] = 2 * l as u32 + 1;
+                k += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
 
 /// The pair-indexed arrays of a run of rows.
 struct RowPart<'a> {
@@ -343,8 +502,14 @@ pub struct VerletList {
     cell_fill: Vec<u32>,
     #[serde(skip)]
     chunk_pairs: Vec<Vec<(u32, u32)>>,
+    /// Scan the cells one candidate at a time even on a machine with AVX2 (the same list;
+    /// for tests and comparisons).
     #[serde(skip)]
-    cell_x: Vec<Vec3>,
+    pub scalar_scan: bool,
+    #[serde(skip)]
+    cell_x: [Vec<f64>; 3],
+    #[serde(skip)]
+    cell_ids: Vec<u32>,
     #[serde(skip)]
     cell_r: Vec<f64>,
 }
@@ -363,7 +528,9 @@ impl VerletList {
             cell_of: Vec::new(),
             cell_fill: Vec::new(),
             chunk_pairs: Vec::new(),
-            cell_x: Vec::new(),
+            scalar_scan: false,
+            cell_x: [Vec::new(), Vec::new(), Vec::new()],
+            cell_ids: Vec::new(),
             cell_r: Vec::new(),
         }
     }
@@ -471,23 +638,37 @@ impl VerletList {
             self.cell_items[self.cell_fill[c as usize] as usize] = i as u32;
             self.cell_fill[c as usize] += 1;
         }
-        // positions and radii in cell order: the scan reads each neighbour cell contiguously
-        self.cell_x.clear();
-        self.cell_x
-            .extend(self.cell_items.iter().map(|&j| x[j as usize]));
+        // indices, coordinates and radii in cell order: the scan reads each neighbour cell
+        // contiguously, and the vector scan four candidates with one load per quantity
+        let pad = |v: &mut Vec<f64>| v.extend([0.0; SCAN_PAD]);
+        for (k, xk) in self.cell_x.iter_mut().enumerate() {
+            xk.clear();
+            xk.extend(self.cell_items.iter().map(|&j| x[j as usize][k]));
+            pad(xk);
+        }
         self.cell_r.clear();
         self.cell_r
             .extend(self.cell_items.iter().map(|&j| r[j as usize]));
+        pad(&mut self.cell_r);
+        self.cell_ids.clear();
+        self.cell_ids.extend_from_slice(&self.cell_items);
+        self.cell_ids.extend([0; SCAN_PAD]);
+        let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
+        #[cfg(target_arch = "x86_64")]
+        let vector = shifts && !self.scalar_scan && std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let vector = false;
         let grid = Grid {
             dims,
             periodic: periodic.is_some(),
-            shifts: periodic.is_none() || dims.iter().all(|&d| d >= 3),
+            shifts,
             size: ext,
             start: &self.cell_start,
-            items: &self.cell_items,
-            x: &self.cell_x,
+            items: &self.cell_ids,
+            x: [&self.cell_x[0], &self.cell_x[1], &self.cell_x[2]],
             r: &self.cell_r,
             skin: self.skin,
+            vector,
         };
         // cells scanned in chunks of about REBUILD_CHUNK particles, in parallel tasks joined in
         // order: the list is the same for any number of threads
@@ -771,15 +952,19 @@ mod tests {
                 .collect();
             let r: Vec<f64> = (0..n).map(|_| 0.5 + 0.5 * g.random::<f64>()).collect();
             for periodic in [None, Some(l)] {
-                let mut v = VerletList::new(0.3);
-                let mut c = ContactList::default();
-                v.rebuild(&x, &r, &r, periodic, &mut c);
-                assert_eq!(
-                    c.pairs,
-                    brute(&x, &r, 0.3, periodic),
-                    "box {l:?}, periodic: {}",
-                    periodic.is_some()
-                );
+                // the vector scan where the machine has it, and the scalar one
+                for scalar_scan in [false, true] {
+                    let mut v = VerletList::new(0.3);
+                    v.scalar_scan = scalar_scan;
+                    let mut c = ContactList::default();
+                    v.rebuild(&x, &r, &r, periodic, &mut c);
+                    assert_eq!(
+                        c.pairs,
+                        brute(&x, &r, 0.3, periodic),
+                        "box {l:?}, periodic: {}, scalar scan: {scalar_scan}",
+                        periodic.is_some()
+                    );
+                }
             }
         }
     }

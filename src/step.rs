@@ -166,21 +166,31 @@ pub struct ComponentsStale(pub bool);
 /// What [`gather_bodies`] reads of a particle, with change ticks.
 type ParticleState = (
     &'static ParticleIndex,
-    Ref<'static, Position>,
-    Ref<'static, Velocity>,
-    Ref<'static, Radius>,
-    Ref<'static, Mass>,
+    &'static Position,
+    &'static Velocity,
+    &'static Radius,
+    &'static Mass,
 );
+
+/// Particles with a component changed since the solver last gathered them.
+type EditedParticle = Or<(
+    Changed<Position>,
+    Changed<Velocity>,
+    Changed<Radius>,
+    Changed<Mass>,
+)>;
 
 /// Bring the solver view up to date with the particles' components: all of them when the
 /// particle count changed, else the particles whose components something outside the solver
 /// changed (spawned, moved by hand, restored). The solver's own [`write_back`] bypasses change
-/// detection, so a plain run of steps copies nothing here.
+/// detection, so a plain run of steps copies nothing here (the filter reads only the change
+/// ticks).
 pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
     mut verlet: ResMut<VerletList>,
     count: Query<&ParticleIndex>,
-    q: Query<ParticleState>,
+    all: Query<ParticleState>,
+    edited: Query<ParticleState, EditedParticle>,
 ) {
     let n = count.iter().len();
     let b = &mut *bodies;
@@ -192,16 +202,19 @@ pub fn gather_bodies(
         b.r.resize(n, 0.0);
         b.m.resize(n, 0.0);
     }
-    for (idx, x, v, r, m) in &q {
-        if resized || x.is_changed() || v.is_changed() || r.is_changed() || m.is_changed() {
-            // edited by hand: measure the displacements again before trusting the list
-            verlet.moved = None;
-            let i = idx.0 as usize;
-            b.x[i] = x.0;
-            b.v[i] = v.0;
-            b.r[i] = r.0;
-            b.m[i] = m.0;
-        }
+    let mut copy = |(idx, x, v, r, m): (&ParticleIndex, &Position, &Velocity, &Radius, &Mass)| {
+        // edited by hand: measure the displacements again before trusting the list
+        verlet.moved = None;
+        let i = idx.0 as usize;
+        b.x[i] = x.0;
+        b.v[i] = v.0;
+        b.r[i] = r.0;
+        b.m[i] = m.0;
+    };
+    if resized {
+        all.iter().for_each(&mut copy);
+    } else {
+        edited.iter().for_each(&mut copy);
     }
 }
 
