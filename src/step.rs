@@ -382,26 +382,9 @@ fn integrate(
     mut stale: ResMut<ComponentsStale>,
 ) {
     let blocks = &contacts.blocks;
-    let kernel = PairKernel::detect();
     let (bad, moved) = match &*walls {
-        Walls::Periodic(p) => integrate_in(
-            p,
-            &mut bodies,
-            process.dt,
-            process.mass_scaling,
-            &verlet.reference,
-            blocks,
-            kernel,
-        ),
-        _ => integrate_in(
-            &FreeSpace,
-            &mut bodies,
-            process.dt,
-            process.mass_scaling,
-            &verlet.reference,
-            blocks,
-            kernel,
-        ),
+        Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference, blocks),
+        _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference, blocks),
     };
     contacts.blocks.pending = false;
     verlet.moved = moved;
@@ -412,19 +395,18 @@ fn integrate(
 }
 
 /// The integration of [`integrate`] in `space`: first the forces of the pairs across force-loop
-/// blocks if the force loop left them to it, then the update (the AVX2 one with
-/// [`PairKernel::Avx2`], the same bits); returns the first particle with a
+/// blocks if the force loop left them to it, then the update; returns the first particle with a
 /// non-finite position and the largest squared displacement from `reference` (`None` if it has
 /// another length).
 fn integrate_in<S: Space>(
     space: &S,
     bodies: &mut SolverBodies,
-    dt: f64,
-    s: f64,
+    process: &Process,
     reference: &[Vec3],
     blocks: &crate::neighbour::PairBlocks,
-    kernel: PairKernel,
 ) -> (Option<usize>, Option<f64>) {
+    let dt = process.dt;
+    let s = process.mass_scaling;
     let SolverBodies { x, v, f, m, .. } = bodies;
     let measured = reference.len() == x.len();
     let update = |i: usize, x: &mut Vec3, v: &mut Vec3, f: &Vec3, m: f64| -> (bool, f64) {
@@ -440,30 +422,9 @@ fn integrate_in<S: Space>(
         *x = space.wrap(*x);
         (finite, moved)
     };
-    // the vector update on a machine that has it (`runs_here` checks, so a caller cannot ask
-    // for one it lacks)
-    #[cfg(target_arch = "x86_64")]
-    let vector = kernel == PairKernel::Avx2 && kernel.runs_here();
-    #[cfg(target_arch = "x86_64")]
-    let periodic = space.periodic_box();
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = kernel;
     // particles first..first + x.len(): the first non-finite one and the largest displacement
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
         blocks.add_pending(first, f);
-        #[cfg(target_arch = "x86_64")]
-        if vector {
-            let reference = if measured {
-                &reference[first..first + x.len()]
-            } else {
-                &[]
-            };
-            let c = avx2::Constants::new(dt, s, periodic);
-            // SAFETY: the machine has AVX2; the slices have the same length (or `reference`
-            // is empty)
-            let (bad, most) = unsafe { avx2::integrate(&c, x, v, f, m, reference) };
-            return (bad.map(|q| first + q), most);
-        }
         let (mut bad, mut most) = (None, 0.0f64);
         for (q, (((x, v), f), m)) in x.iter_mut().zip(v).zip(&*f).zip(m).enumerate() {
             let (finite, moved) = update(first + q, x, v, f, *m);
@@ -583,175 +544,4 @@ fn measure(
 /// Σ V_p of radii, m³.
 pub fn solid_volume(r: &[f64]) -> f64 {
     r.iter().map(|&r| sphere_volume(r)).sum()
-}
-
-/// The integration one particle per AVX2 register `(x, y, z, ·)`: the scalar update's
-/// operations component by component in the same order (no fused multiply–add), so the same
-/// bits (test `vector_and_scalar_integration_agree_bitwise`).
-#[cfg(target_arch = "x86_64")]
-mod avx2 {
-    use crate::math::Vec3;
-    use std::arch::x86_64::*;
-
-    /// What every particle's update shares.
-    pub(super) struct Constants {
-        dt: f64,
-        mass_scaling: f64,
-        /// Box size and half size of a periodic space (the fourth lane +∞: never wrapped).
-        periodic: Option<([f64; 4], [f64; 4])>,
-    }
-
-    impl Constants {
-        pub(super) fn new(dt: f64, mass_scaling: f64, periodic: Option<(Vec3, Vec3)>) -> Self {
-            let lanes = |v: Vec3| [v.x, v.y, v.z, f64::INFINITY];
-            Constants {
-                dt,
-                mass_scaling,
-                periodic: periodic.map(|(size, half)| (lanes(size), lanes(half))),
-            }
-        }
-    }
-
-    /// `v ← v + F/(m S) Δt`, `x ← x + v Δt`, the squared displacement from `reference` (when
-    /// it is not empty), the finite check and the periodic wrap, as `integrate_in`'s scalar
-    /// update; returns the first particle (of the slices) with a non-finite position and the
-    /// largest squared displacement.
-    ///
-    /// # Safety
-    /// The machine has AVX2; `x`, `v`, `f` and `m` have the same length, `reference` too or
-    /// none.
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn integrate(
-        c: &Constants,
-        x: &mut [Vec3],
-        v: &mut [Vec3],
-        f: &[Vec3],
-        m: &[f64],
-        reference: &[Vec3],
-    ) -> (Option<usize>, f64) {
-        let n = x.len();
-        assert!(v.len() == n && f.len() == n && m.len() == n);
-        assert!(reference.is_empty() || reference.len() == n);
-        let xyz = _mm256_setr_epi64x(-1, -1, -1, 0);
-        let dt = _mm256_set1_pd(c.dt);
-        let (mut bad, mut most) = (None, 0.0f64);
-        let (xp, vp) = (x.as_mut_ptr() as *mut f64, v.as_mut_ptr() as *mut f64);
-        let (fp, rp) = (f.as_ptr() as *const f64, reference.as_ptr() as *const f64);
-        for (i, &mi) in m.iter().enumerate() {
-            // SAFETY: element i of each slice is three f64 at 3i (the fourth lane is masked)
-            unsafe {
-                let k = _mm256_set1_pd(c.dt / (mi * c.mass_scaling));
-                let vi = _mm256_add_pd(
-                    _mm256_maskload_pd(vp.add(3 * i), xyz),
-                    _mm256_mul_pd(_mm256_maskload_pd(fp.add(3 * i), xyz), k),
-                );
-                let mut xi = _mm256_add_pd(
-                    _mm256_maskload_pd(xp.add(3 * i), xyz),
-                    _mm256_mul_pd(vi, dt),
-                );
-                if !reference.is_empty() {
-                    let mut d = _mm256_sub_pd(xi, _mm256_maskload_pd(rp.add(3 * i), xyz));
-                    if let Some((size, half)) = &c.periodic {
-                        // d > h ? d − L : (d < −h ? d + L : d), as `PeriodicSpace::image`
-                        let (l, h) = (
-                            _mm256_loadu_pd(size.as_ptr()),
-                            _mm256_loadu_pd(half.as_ptr()),
-                        );
-                        let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(d, h);
-                        let lt =
-                            _mm256_cmp_pd::<_CMP_LT_OQ>(d, _mm256_sub_pd(_mm256_setzero_pd(), h));
-                        let t = _mm256_blendv_pd(d, _mm256_add_pd(d, l), lt);
-                        d = _mm256_blendv_pd(t, _mm256_sub_pd(d, l), gt);
-                    }
-                    let sq = _mm256_mul_pd(d, d);
-                    let lo = _mm256_castpd256_pd128(sq);
-                    let d2 = _mm_add_sd(
-                        _mm_add_sd(lo, _mm_unpackhi_pd(lo, lo)),
-                        _mm256_extractf128_pd::<1>(sq),
-                    );
-                    most = most.max(_mm_cvtsd_f64(d2));
-                }
-                // x − x is 0 for a finite x, NaN for ±∞ and NaN
-                let finite =
-                    _mm256_cmp_pd::<_CMP_ORD_Q>(_mm256_sub_pd(xi, xi), _mm256_setzero_pd());
-                if _mm256_movemask_pd(finite) & 0b111 != 0b111 && bad.is_none() {
-                    bad = Some(i);
-                }
-                if let Some((size, _)) = &c.periodic {
-                    // x ≥ L ? x − L : (x < 0 ? x + L : x), as `PeriodicSpace::wrap`
-                    let l = _mm256_loadu_pd(size.as_ptr());
-                    let ge = _mm256_cmp_pd::<_CMP_GE_OQ>(xi, l);
-                    let lt = _mm256_cmp_pd::<_CMP_LT_OQ>(xi, _mm256_setzero_pd());
-                    let t = _mm256_blendv_pd(xi, _mm256_add_pd(xi, l), lt);
-                    xi = _mm256_blendv_pd(t, _mm256_sub_pd(xi, l), ge);
-                }
-                _mm256_maskstore_pd(vp.add(3 * i), xyz, vi);
-                _mm256_maskstore_pd(xp.add(3 * i), xyz, xi);
-            }
-        }
-        (bad, most)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::neighbour::PairBlocks;
-
-    #[test]
-    fn vector_and_scalar_integration_agree_bitwise() {
-        use rand::RngExt;
-        let mut g = crate::powder::rng(11);
-        let n = 1003;
-        let l = Vec3::new(3.0, 2.0, 2.5);
-        let mut a = SolverBodies::default();
-        for _ in 0..n {
-            let mut r = |s: f64| (g.random::<f64>() - 0.5) * s;
-            a.x.push(Vec3::new(1.5 + r(3.0), 1.0 + r(2.0), 1.25 + r(2.5)));
-            a.v.push(Vec3::new(r(40.0), r(40.0), r(40.0)));
-            a.f.push(Vec3::new(r(1e3), r(1e3), r(1e3)));
-            a.r.push(0.1);
-            a.m.push(0.5 + r(0.5));
-        }
-        // particles that leave the box through either face, and one that blows up
-        a.x[3] = Vec3::new(2.9999, 0.0001, 1.0);
-        a.v[3] = Vec3::new(2e3, -1.2e3, 0.0);
-        let reference: Vec<Vec3> =
-            a.x.iter()
-                .map(|x| x + Vec3::new(0.01, -0.02, 0.03))
-                .collect();
-        let blocks = PairBlocks::default();
-        for (periodic, measured, blow_up) in (0..8).map(|k| (k & 1 != 0, k & 2 != 0, k & 4 != 0)) {
-            let refs = if measured { &reference[..] } else { &[] };
-            let mut start = a.clone();
-            if blow_up {
-                start.f[500] = Vec3::new(f64::INFINITY, 0.0, 0.0);
-            }
-            let [(bs, os), (bv, ov)] = [PairKernel::Scalar, PairKernel::detect()].map(|kernel| {
-                let mut b = start.clone();
-                let out = if periodic {
-                    let space = PeriodicSpace::new(l);
-                    integrate_in(&space, &mut b, 1e-3, 2.0, refs, &blocks, kernel)
-                } else {
-                    integrate_in(&FreeSpace, &mut b, 1e-3, 2.0, refs, &blocks, kernel)
-                };
-                (b, out)
-            });
-            let case = format!("periodic: {periodic}, measured: {measured}, blow-up: {blow_up}");
-            assert_eq!(
-                os.0,
-                blow_up.then_some(500),
-                "{case}: the blown-up particle"
-            );
-            assert_eq!(os.0, ov.0, "{case}");
-            assert_eq!(os.1.map(f64::to_bits), ov.1.map(f64::to_bits), "{case}");
-            let bits = |b: &SolverBodies| -> Vec<u64> {
-                b.x.iter()
-                    .chain(&b.v)
-                    .flat_map(|p| p.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
-                    .collect()
-            };
-            assert_eq!(bits(&bs), bits(&bv), "{case}");
-        }
-    }
 }
