@@ -783,7 +783,7 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                 }
                 if matches!(p.powder, Powder::File(_) | Powder::Particles(_)) {
                     return Err(err(
-                        &format!("{base}"),
+                        &base.to_string(),
                         "Filling generates the packing: it needs a generated Powder(count:, radius:)"
                             .into(),
                     ));
@@ -807,16 +807,16 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                 if let Some(g) = s.gravity {
                     positive(&format!("{base}.gravity"), g)?;
                 }
-                if let Some(c) = &s.contact {
-                    if crate::contact::LawChoice::from_name(c).is_none() {
-                        return Err(err(
-                            &format!("{base}.contact"),
-                            format!(
-                                "unknown contact law {c:?}; registered laws: {}",
-                                crate::contact::LAW_NAMES.join(", ")
-                            ),
-                        ));
-                    }
+                if let Some(c) = &s.contact
+                    && crate::contact::LawChoice::from_name(c).is_none()
+                {
+                    return Err(err(
+                        &format!("{base}.contact"),
+                        format!(
+                            "unknown contact law {c:?}; registered laws: {}",
+                            crate::contact::LAW_NAMES.join(", ")
+                        ),
+                    ));
                 }
             }
         }
@@ -881,7 +881,7 @@ fn validate_radius(
             if classes.is_empty()
                 || classes
                     .iter()
-                    .any(|(r, f)| !ok(*r) || !(f.is_finite() && *f >= 0.0))
+                    .any(|(r, f)| !(ok(*r) && f.is_finite() && *f >= 0.0))
                 || classes.iter().map(|c| c.1).sum::<f64>() <= 0.0 =>
         {
             bad(

@@ -107,10 +107,10 @@ pub fn run_pipeline_partial(
         Ok(s) => s,
         Err(e) => return (RunSummary::default(), Some(e)),
     };
-    if let Some(from) = &opts.resume {
-        if let Err(e) = crate::checkpoint::read(from).and_then(|ck| sim.restore(ck, from)) {
-            return (RunSummary::default(), Some(e.into()));
-        }
+    if let Some(from) = &opts.resume
+        && let Err(e) = crate::checkpoint::read(from).and_then(|ck| sim.restore(ck, from))
+    {
+        return (RunSummary::default(), Some(e.into()));
     }
     let mut recorders = match open_recorders(loaded, &opts.out_dir) {
         Ok(r) => r,

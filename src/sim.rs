@@ -912,13 +912,14 @@ impl Simulation {
             Some(Cadence::Minutes(m)) => self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m,
             None => false,
         };
-        if due && step > 0 {
-            if let Some(Err(e)) = self.write_checkpoint(c, phase_wall) {
-                return Err(RunError {
-                    message: format!("cannot write the checkpoint: {e}"),
-                }
-                .into());
+        if due
+            && step > 0
+            && let Some(Err(e)) = self.write_checkpoint(c, phase_wall)
+        {
+            return Err(RunError {
+                message: format!("cannot write the checkpoint: {e}"),
             }
+            .into());
         }
         self.energy_check(c)?;
         Ok(())
@@ -1071,7 +1072,7 @@ impl Simulation {
         let mut settled = false;
         while c.step_in_phase < plan.steps {
             let s = c.step_in_phase;
-            if s % SAFE_POINT_EVERY == 0 {
+            if s.is_multiple_of(SAFE_POINT_EVERY) {
                 self.safe_point(c, phase_wall)?;
             }
             self.advance_checked()?;

@@ -465,6 +465,8 @@ fn advance_clock(mut process: ResMut<Process>) {
 }
 
 /// Measure the state into the [`Sample`] resource and the particles' [`ParticleStress`].
+// a system takes what it reads as parameters (bevy's idiom): one per resource
+#[allow(clippy::too_many_arguments)]
 fn measure(
     bodies: Res<SolverBodies>,
     contacts: Res<ContactList>,

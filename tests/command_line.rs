@@ -160,8 +160,7 @@ fn cold_compaction_pipeline_reaches_30_mpa_at_the_end_of_compaction() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let last_compaction = rows
         .iter()
-        .filter(|r| r[col("phase")] == "compaction")
-        .last()
+        .rfind(|r| r[col("phase")] == "compaction")
         .unwrap();
     let punch: f64 = last_compaction[col("punch_stress")].parse().unwrap();
     assert!((punch / 30e6 - 1.0).abs() < 0.01, "punch stress {punch}");

@@ -37,10 +37,10 @@ fn spawn_run(out: &Path, extra: &[&std::ffi::OsStr]) -> Child {
 fn wait_for_sintering(out: &Path) {
     // wait until the CSV shows the long sintering phase, so the run is well under way
     for _ in 0..600 {
-        if let Ok(csv) = std::fs::read_to_string(out.join("small_hot_press.csv")) {
-            if csv.contains(",sintering,") {
-                return;
-            }
+        if let Ok(csv) = std::fs::read_to_string(out.join("small_hot_press.csv"))
+            && csv.contains(",sintering,")
+        {
+            return;
         }
         std::thread::sleep(Duration::from_millis(50));
     }

@@ -60,8 +60,7 @@ fn mcap_recording_holds_phases_in_order_and_the_physics_of_the_run() {
     );
     let hold_end = process
         .iter()
-        .filter(|p| p["phase"] == "compaction")
-        .last()
+        .rfind(|p| p["phase"] == "compaction")
         .unwrap();
     let stress_zz = hold_end["stress"][8].as_f64().unwrap();
     assert!(

@@ -202,8 +202,7 @@ fn layer_and_ring_fields_average_back_to_the_specimen_value() {
     let loaded_sample = summary
         .samples
         .iter()
-        .filter(|x| x.phase == "compaction")
-        .last()
+        .rfind(|x| x.phase == "compaction")
         .unwrap();
     assert!(loaded_sample.fields.layers.iter().all(|c| c.axial() < 0.0));
 
