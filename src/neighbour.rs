@@ -162,6 +162,7 @@ struct Grid<'a> {
     r: &'a [f64],
     skin: f64,
     /// Scan four candidates at a time with AVX2 (the machine has it; free-space distances).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     vector: bool,
 }
 
@@ -740,20 +741,27 @@ impl VerletList {
                 let new = rows[p] as usize - base..rows[p + 1] as usize - base;
                 let row = &mut rp.pairs[new.clone()];
                 if row.len() > 1 {
-                    row.sort_unstable();
+                    // one row: i is the same, j decides
+                    row.sort_unstable_by_key(|q| q.1);
                 }
-                let old = if p < old_n {
-                    &old_pairs[old_rows[p] as usize..old_rows[p + 1] as usize]
+                let (old, first) = if p < old_n {
+                    let first = old_rows[p] as usize;
+                    (&old_pairs[first..old_rows[p + 1] as usize], first)
                 } else {
-                    &[]
+                    (&[][..], 0)
                 };
+                // both rows sorted by j: walk the old one along the new one
+                let mut k = 0;
                 for ((&(i, j), s), rm) in rp.pairs[new.clone()]
                     .iter()
                     .zip(&mut rp.state[new.clone()])
                     .zip(&mut rp.sqrt_reduced_mass[new.clone()])
                 {
-                    if let Some(k) = old.iter().position(|q| q.1 == j) {
-                        *s = old_state[old_rows[p] as usize + k];
+                    while k < old.len() && old[k].1 < j {
+                        k += 1;
+                    }
+                    if k < old.len() && old[k].1 == j {
+                        *s = old_state[first + k];
                     }
                     let (a, b) = (m[i as usize], m[j as usize]);
                     *rm = (a * b / (a + b)).sqrt();
