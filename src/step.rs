@@ -163,7 +163,7 @@ fn update_profiles(mut process: ResMut<Process>, material: Res<MaterialRes>) {
 #[derive(Resource, Debug, Clone, Copy, Default)]
 pub struct ComponentsStale(pub bool);
 
-/// What [`gather_bodies`] reads of a particle, with change ticks.
+/// What [`gather_bodies`] copies of a particle into the solver view.
 type ParticleState = (
     &'static ParticleIndex,
     &'static Position,
