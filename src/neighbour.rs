@@ -326,8 +326,57 @@ impl Grid<'_> {
     ) {
         #[cfg(target_arch = "x86_64")]
         if VECTOR {
-            // SAFETY: the caller checked AVX2; the arrays hold SCAN_PAD entries past every run
-            return unsafe { self.visit4(xa, cut_a, ia, b0, b1, out) };
+            // four at a time: the arithmetic below lane by lane (the same list), the hits
+            // packed to the front by a permutation from [`COMPRESS`]; the caller checked AVX2
+            // and the arrays hold SCAN_PAD entries past every run
+            use std::arch::x86_64::*;
+            debug_assert!(b1 + SCAN_PAD <= self.r.len() && b1 + SCAN_PAD <= self.items.len());
+            // room for the last group's four stores past the hits
+            out.reserve(b1 - b0 + SCAN_PAD);
+            // SAFETY: AVX2 as the caller guarantees; loads read b..b + 4 < b1 + SCAN_PAD; stores
+            // write four pairs at `len` ≤ len₀ + (b − b0) within the capacity reserved above
+            unsafe {
+                let (buf, mut len) = (out.as_mut_ptr() as *mut __m256i, out.len());
+                let a = [
+                    _mm256_set1_pd(xa.x),
+                    _mm256_set1_pd(xa.y),
+                    _mm256_set1_pd(xa.z),
+                ];
+                let cut_a = _mm256_set1_pd(cut_a);
+                let ia = _mm_set1_epi32(ia as i32);
+                let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+                let mut b = b0;
+                while b < b1 {
+                    let d = [
+                        _mm256_sub_pd(_mm256_loadu_pd(self.x[0].as_ptr().add(b)), a[0]),
+                        _mm256_sub_pd(_mm256_loadu_pd(self.x[1].as_ptr().add(b)), a[1]),
+                        _mm256_sub_pd(_mm256_loadu_pd(self.x[2].as_ptr().add(b)), a[2]),
+                    ];
+                    let cut = _mm256_add_pd(cut_a, _mm256_loadu_pd(self.r.as_ptr().add(b)));
+                    let d2 = _mm256_add_pd(
+                        _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+                        _mm256_mul_pd(d[2], d[2]),
+                    );
+                    let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut));
+                    // lanes past b1 belong to the next run (or the padding)
+                    let inside = _mm256_cmpgt_epi64(_mm256_set1_epi64x((b1 - b) as i64), lane);
+                    let mask = _mm256_movemask_pd(_mm256_and_pd(hit, _mm256_castsi256_pd(inside)))
+                        as usize;
+                    let ib = _mm_loadu_si128(self.items.as_ptr().add(b) as *const __m128i);
+                    let (lo, hi) = (_mm_min_epu32(ia, ib), _mm_max_epu32(ia, ib));
+                    let pairs =
+                        _mm256_setr_m128i(_mm_unpacklo_epi32(lo, hi), _mm_unpackhi_epi32(lo, hi));
+                    let packed = _mm256_permutevar8x32_epi32(
+                        pairs,
+                        _mm256_loadu_si256(COMPRESS[mask].as_ptr() as *const __m256i),
+                    );
+                    _mm256_storeu_si256((buf as *mut (u32, u32)).add(len) as *mut __m256i, packed);
+                    len += mask.count_ones() as usize;
+                    b += 4;
+                }
+                out.set_len(len);
+            }
+            return;
         }
         out.reserve(b1 - b0);
         let (buf, mut len) = (out.as_mut_ptr(), out.len());
@@ -342,74 +391,6 @@ impl Grid<'_> {
         }
         // SAFETY: the first `len` entries are written
         unsafe { out.set_len(len) };
-    }
-
-    /// The candidates `(min, max)` of particle `ia` at `xa` (cut `r_a + skin`) among the
-    /// particles `b0..b1` of the cell order, four at a time: the scalar loop's arithmetic lane
-    /// by lane (the same list), the hits packed to the front by a permutation from
-    /// [`COMPRESS`] and appended without a branch.
-    ///
-    /// # Safety
-    /// Called from a function compiled for AVX2; the grid's arrays hold [`SCAN_PAD`] entries
-    /// past `b1`.
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    unsafe fn visit4(
-        &self,
-        xa: &Vec3,
-        cut_a: f64,
-        ia: u32,
-        b0: usize,
-        b1: usize,
-        out: &mut Vec<(u32, u32)>,
-    ) {
-        use std::arch::x86_64::*;
-        debug_assert!(b1 + SCAN_PAD <= self.r.len() && b1 + SCAN_PAD <= self.items.len());
-        // room for the last group's four stores past the hits
-        out.reserve(b1 - b0 + SCAN_PAD);
-        // SAFETY: AVX2 as the caller guarantees; loads read b..b + 4 < b1 + SCAN_PAD; stores
-        // write four pairs at `len` ≤ len₀ + (b − b0) within the capacity reserved above
-        unsafe {
-            let (buf, mut len) = (out.as_mut_ptr() as *mut __m256i, out.len());
-            let a = [
-                _mm256_set1_pd(xa.x),
-                _mm256_set1_pd(xa.y),
-                _mm256_set1_pd(xa.z),
-            ];
-            let cut_a = _mm256_set1_pd(cut_a);
-            let ia = _mm_set1_epi32(ia as i32);
-            let lane = _mm256_setr_epi64x(0, 1, 2, 3);
-            let mut b = b0;
-            while b < b1 {
-                let d = [
-                    _mm256_sub_pd(_mm256_loadu_pd(self.x[0].as_ptr().add(b)), a[0]),
-                    _mm256_sub_pd(_mm256_loadu_pd(self.x[1].as_ptr().add(b)), a[1]),
-                    _mm256_sub_pd(_mm256_loadu_pd(self.x[2].as_ptr().add(b)), a[2]),
-                ];
-                let cut = _mm256_add_pd(cut_a, _mm256_loadu_pd(self.r.as_ptr().add(b)));
-                let d2 = _mm256_add_pd(
-                    _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
-                    _mm256_mul_pd(d[2], d[2]),
-                );
-                let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut));
-                // lanes past b1 belong to the next run (or the padding)
-                let inside = _mm256_cmpgt_epi64(_mm256_set1_epi64x((b1 - b) as i64), lane);
-                let mask =
-                    _mm256_movemask_pd(_mm256_and_pd(hit, _mm256_castsi256_pd(inside))) as usize;
-                let ib = _mm_loadu_si128(self.items.as_ptr().add(b) as *const __m128i);
-                let (lo, hi) = (_mm_min_epu32(ia, ib), _mm_max_epu32(ia, ib));
-                let pairs =
-                    _mm256_setr_m128i(_mm_unpacklo_epi32(lo, hi), _mm_unpackhi_epi32(lo, hi));
-                let packed = _mm256_permutevar8x32_epi32(
-                    pairs,
-                    _mm256_loadu_si256(COMPRESS[mask].as_ptr() as *const __m256i),
-                );
-                _mm256_storeu_si256((buf as *mut (u32, u32)).add(len) as *mut __m256i, packed);
-                len += mask.count_ones() as usize;
-                b += 4;
-            }
-            out.set_len(len);
-        }
     }
 }
 
@@ -510,8 +491,6 @@ pub struct VerletList {
     #[serde(skip)]
     cell_x: [Vec<f64>; 3],
     #[serde(skip)]
-    cell_ids: Vec<u32>,
-    #[serde(skip)]
     cell_r: Vec<f64>,
 }
 
@@ -531,7 +510,6 @@ impl VerletList {
             chunk_pairs: Vec::new(),
             scalar_scan: false,
             cell_x: [Vec::new(), Vec::new(), Vec::new()],
-            cell_ids: Vec::new(),
             cell_r: Vec::new(),
         }
     }
@@ -631,29 +609,27 @@ impl VerletList {
         for c in 0..ncell {
             self.cell_start[c + 1] += self.cell_start[c];
         }
+        // SCAN_PAD entries past the last particle, read (never kept) by the vector scan
         self.cell_items.clear();
-        self.cell_items.resize(n, 0);
+        self.cell_items.resize(n + SCAN_PAD, 0);
         self.cell_fill.clear();
         self.cell_fill.extend_from_slice(&self.cell_start[..ncell]);
         for (i, &c) in self.cell_of.iter().enumerate() {
             self.cell_items[self.cell_fill[c as usize] as usize] = i as u32;
             self.cell_fill[c as usize] += 1;
         }
-        // indices, coordinates and radii in cell order: the scan reads each neighbour cell
+        // coordinates and radii in cell order: the scan reads each neighbour cell
         // contiguously, and the vector scan four candidates with one load per quantity
+        let items = &self.cell_items[..n];
         let pad = |v: &mut Vec<f64>| v.extend([0.0; SCAN_PAD]);
         for (k, xk) in self.cell_x.iter_mut().enumerate() {
             xk.clear();
-            xk.extend(self.cell_items.iter().map(|&j| x[j as usize][k]));
+            xk.extend(items.iter().map(|&j| x[j as usize][k]));
             pad(xk);
         }
         self.cell_r.clear();
-        self.cell_r
-            .extend(self.cell_items.iter().map(|&j| r[j as usize]));
+        self.cell_r.extend(items.iter().map(|&j| r[j as usize]));
         pad(&mut self.cell_r);
-        self.cell_ids.clear();
-        self.cell_ids.extend_from_slice(&self.cell_items);
-        self.cell_ids.extend([0; SCAN_PAD]);
         let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
         #[cfg(target_arch = "x86_64")]
         let vector = shifts && !self.scalar_scan && std::arch::is_x86_feature_detected!("avx2");
@@ -665,7 +641,7 @@ impl VerletList {
             shifts,
             size: ext,
             start: &self.cell_start,
-            items: &self.cell_ids,
+            items: &self.cell_items,
             x: [&self.cell_x[0], &self.cell_x[1], &self.cell_x[2]],
             r: &self.cell_r,
             skin: self.skin,
