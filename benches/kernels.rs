@@ -69,10 +69,14 @@ fn law<L: ContactLaw>(c: &mut Criterion, name: &str) {
 
 /// The 1751-particle benchmark packing of `bench/CASE.md` and its periodic box side, m.
 fn dense_1751() -> (Vec<sinterdem::powder::ParticleInit>, f64) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/bench/data/dense_1751.csv");
-    let text = std::fs::read_to_string(path).unwrap();
+    // the directory as of this run (cargo sets it), not as of the build
+    let path = std::path::PathBuf::from(
+        std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("bench/data/dense_1751.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
     let side = sinterdem::powder::periodic_side(&text).expect("the packing states its box");
-    let p = sinterdem::powder::parse_packing_csv(&text, std::path::Path::new(path)).unwrap();
+    let p = sinterdem::powder::parse_packing_csv(&text, &path).unwrap();
     (p, side)
 }
 

@@ -1,6 +1,9 @@
 //! The command line (SPEC §3): exit codes, error messages naming file, line, column and field,
 //! `check`, `--set`, and the cold-compaction pipeline's recorded output.
 
+mod common;
+
+use common::Scratch;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -16,21 +19,18 @@ fn sinterdem(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sinterdem-test-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn scratch(name: &str) -> Scratch {
+    Scratch::new(&format!("test-{name}"))
 }
 
-fn pipeline_with(name: &str, from: &str, to: &str) -> PathBuf {
-    let src = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron"),
-    )
-    .unwrap();
+/// `small_die.ron` with `from` replaced by `to`, as `bad.ron` in a scratch directory.
+fn pipeline_with(name: &str, from: &str, to: &str) -> (Scratch, PathBuf) {
+    let src = std::fs::read_to_string(common::project("tests/pipelines/small_die.ron")).unwrap();
     assert!(src.contains(from), "{from}");
-    let path = scratch(name).join("bad.ron");
+    let dir = scratch(name);
+    let path = dir.join("bad.ron");
     std::fs::write(&path, src.replacen(from, to, 1)).unwrap();
-    path
+    (dir, path)
 }
 
 fn line_of(path: &Path, needle: &str) -> usize {
@@ -44,7 +44,7 @@ fn line_of(path: &Path, needle: &str) -> usize {
 
 #[test]
 fn misspelt_field_exits_2_naming_line_and_field() {
-    let p = pipeline_with("misspelt", "contact_stiffness:", "contact_stifness:");
+    let (_dir, p) = pipeline_with("misspelt", "contact_stiffness:", "contact_stifness:");
     let (code, _, err) = sinterdem(&[
         "run",
         p.to_str().unwrap(),
@@ -60,7 +60,7 @@ fn misspelt_field_exits_2_naming_line_and_field() {
 
 #[test]
 fn negative_size_exits_2_naming_the_field_and_its_line() {
-    let p = pipeline_with(
+    let (_dir, p) = pipeline_with(
         "negative",
         "Die(diameter: 100.0e-6)",
         "Die(diameter: -100.0e-6)",
@@ -81,7 +81,7 @@ fn wrong_type_missing_field_and_unknown_phase_exit_2() {
         ("density: 5910.0, ", "", "density"),
         ("Unloading(duration", "Unloadin(duration", "Unloadin"),
     ] {
-        let p = pipeline_with("types", from, to);
+        let (_dir, p) = pipeline_with("types", from, to);
         let (code, _, err) = sinterdem(&["check", p.to_str().unwrap()]);
         assert_eq!(code, 2, "{from}: {err}");
         assert!(
@@ -93,7 +93,7 @@ fn wrong_type_missing_field_and_unknown_phase_exit_2() {
 
 #[test]
 fn unknown_contact_law_lists_the_registered_names() {
-    let p = pipeline_with(
+    let (_dir, p) = pipeline_with(
         "law",
         "Compaction(duration: 10.0)",
         "Compaction(duration: 10.0, contact: \"hertz\")",
@@ -110,7 +110,7 @@ fn unknown_contact_law_lists_the_registered_names() {
 
 #[test]
 fn fixed_step_above_the_stable_limit_is_refused_with_the_limit() {
-    let p = pipeline_with(
+    let (_dir, p) = pipeline_with(
         "dt",
         "time_step: Auto(safety: 0.2)",
         "time_step: Fixed(1.0)",
@@ -144,7 +144,7 @@ fn check_prints_the_time_steps_of_every_phase() {
 #[test]
 fn cold_compaction_pipeline_reaches_30_mpa_at_the_end_of_compaction() {
     let out = scratch("cold");
-    let pipeline = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/cold_compaction.ron");
+    let pipeline = common::project("pipelines/cold_compaction.ron");
     let (code, _, err) = sinterdem(&[
         "run",
         pipeline.to_str().unwrap(),

@@ -1,6 +1,8 @@
 //! Whole processes in a small die: the punch follows the applied pressure, particles stay in
 //! the die, density rises while sintering, and the same pipeline gives the same state.
 
+mod common;
+
 use sinterdem::Simulation;
 use sinterdem::config::{LoadedPipeline, load_pipeline};
 use sinterdem::contact::LawChoice;
@@ -9,16 +11,9 @@ use sinterdem::measure::Sample;
 use sinterdem::neighbour::ContactList;
 use sinterdem::process::{Process, StepMode};
 use sinterdem::sim::RunSummary;
-use std::path::Path;
 
 fn load(name: &str) -> LoadedPipeline {
-    load_pipeline(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("tests/pipelines")
-            .join(name),
-        &[],
-    )
-    .unwrap()
+    load_pipeline(&common::project("tests/pipelines").join(name), &[]).unwrap()
 }
 
 fn run(loaded: &LoadedPipeline) -> (Simulation, RunSummary) {
@@ -179,7 +174,7 @@ fn below_the_sintering_onset_no_contact_uses_the_sintering_law() {
 
 #[test]
 fn auto_mass_scaling_gives_each_phase_the_same_period_fraction_of_its_duration() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
+    let path = common::project("tests/pipelines/small_die.ron");
     let auto = |f: f64| {
         let loaded = load_pipeline(
             &path,

@@ -1,13 +1,12 @@
 //! Extreme scenes: each runs to a correct, finite end or is refused with a clear message.
 
+mod common;
+
 use sinterdem::Simulation;
 use sinterdem::config::load_pipeline;
-use std::path::Path;
 
 fn run(file: &str, overrides: &[&str]) -> Result<sinterdem::sim::RunSummary, sinterdem::Error> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/pipelines")
-        .join(file);
+    let path = common::project("tests/pipelines").join(file);
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = load_pipeline(&path, &o).map_err(sinterdem::Error::from)?;
     let mut sim = Simulation::new(&loaded)?;

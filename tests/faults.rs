@@ -2,20 +2,21 @@
 //! signal; a killed one (SIGKILL) leaves an MCAP readable up to its last completed chunk.
 #![cfg(all(unix, feature = "mcap"))]
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::Scratch;
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-fn start(tag: &str) -> (Child, PathBuf) {
-    let out = std::env::temp_dir().join(format!("sinterdem-fault-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+fn start(tag: &str) -> (Child, Scratch) {
+    let out = Scratch::new(&format!("fault-{tag}"));
     (spawn_run(&out, &[]), out)
 }
 
 /// `sinterdem run` of the small hot press with a sintering hold that never ends, into `out`.
 fn spawn_run(out: &Path, extra: &[&std::ffi::OsStr]) -> Child {
-    let pipeline =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_hot_press.ron");
+    let pipeline = common::project("tests/pipelines/small_hot_press.ron");
     Command::new(env!("CARGO_BIN_EXE_sinterdem"))
         .arg("run")
         .arg(pipeline)

@@ -5,7 +5,6 @@ mod common;
 use common::*;
 use sinterdem::Simulation;
 use sinterdem::config::load_pipeline;
-use std::path::Path;
 
 #[test]
 fn contract_reaches_the_target_density_in_a_periodic_box() {
@@ -35,7 +34,7 @@ fn contract_reaches_the_target_density_in_a_periodic_box() {
 
 #[test]
 fn contract_and_pour_fill_the_die() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
+    let path = common::project("tests/pipelines/small_die.ron");
     for (method, check_target) in [("Contract(target_density: 0.5)", true), ("Pour", false)] {
         let loaded = load_pipeline(
             &path,

@@ -1,13 +1,14 @@
 //! The force loop's fixed blocks: with several blocks (pairs across blocks summed in a second
 //! pass), every particle's force is the plain sum of its pairs' forces.
 
+mod common;
+
 use sinterdem::Simulation;
 use sinterdem::config::load_pipeline;
 use sinterdem::forces::SolverBodies;
 use sinterdem::math::Vec3;
 use sinterdem::neighbour::{ContactList, PeriodicSpace, Space};
 use sinterdem::process::StepMode;
-use std::path::Path;
 
 /// Forces of the pairs (from the normal forces the loop found) summed pair by pair, at `x`.
 fn plain_sum(x: &[Vec3], contacts: &ContactList, space: &PeriodicSpace) -> (Vec<Vec3>, usize) {
@@ -39,15 +40,12 @@ fn assert_close(loop_f: &[Vec3], plain: &[Vec3]) {
 
 #[test]
 fn blocked_force_loop_sums_every_pair_once_across_blocks() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/bench_dense_10000.ron");
+    let path = common::project("pipelines/bench_dense_10000.ron");
     let loaded = load_pipeline(&path, &[]).unwrap();
     let mut sim = Simulation::new(&loaded).unwrap();
     sim.begin_phase(0);
     let side = sinterdem::powder::periodic_side(
-        &std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/data/dense_10000.csv"),
-        )
-        .unwrap(),
+        &std::fs::read_to_string(common::project("bench/data/dense_10000.csv")).unwrap(),
     )
     .unwrap();
     let space = PeriodicSpace::new(Vec3::repeat(side));

@@ -2,12 +2,13 @@
 //! message naming the file, a line and column, and (where the first line says which) the field.
 //! No input may make the program panic.
 
-use std::path::Path;
+mod common;
+
 use std::process::Command;
 
 #[test]
 fn every_malformed_pipeline_exits_2_naming_file_line_column_and_field() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/malformed");
+    let dir = common::project("tests/malformed");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())

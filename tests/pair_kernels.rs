@@ -11,7 +11,6 @@ use sinterdem::contact::{ContactLaw, LawContext};
 use sinterdem::forces::{PairKernel, PairStep, PairTally, SolverBodies, pair_forces};
 use sinterdem::math::Vec3;
 use sinterdem::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
-use std::path::Path;
 
 /// The tests' NiAl-like material (its RON block from `common`).
 fn material() -> Material {
@@ -23,7 +22,7 @@ fn material() -> Material {
 /// From 2048 particles the force loop cuts the particles into blocks, so that pairs across
 /// blocks take their second path (a cross slot).
 fn packing(n: usize) -> (SolverBodies, ContactList, f64) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("bench/data/dense_{n}.csv"));
+    let path = common::project(format!("bench/data/dense_{n}.csv"));
     let text = std::fs::read_to_string(&path).unwrap();
     let side = sinterdem::powder::periodic_side(&text).unwrap();
     let p = sinterdem::powder::parse_packing_csv(&text, &path).unwrap();

@@ -9,7 +9,7 @@
 mod common;
 use std::path::Path;
 
-fn run_small_die(tag: &str) -> std::path::PathBuf {
+fn run_small_die(tag: &str) -> common::Scratch {
     common::run_into(
         &format!("rec-{tag}"),
         "small_die.ron",
@@ -83,8 +83,7 @@ fn mcap_recording_holds_phases_in_order_and_the_physics_of_the_run() {
 fn process_series_matches_the_golden_recording() {
     let out = run_small_die("golden");
     let csv = std::fs::read_to_string(out.join("small_die.csv")).unwrap();
-    let golden_path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/small_die_process.csv");
+    let golden_path = common::project("tests/golden/small_die_process.csv");
     let columns = [
         "time",
         "step",

@@ -3,7 +3,7 @@
 
 mod common;
 
-fn run(tag: &str, overrides: &[&str]) -> std::path::PathBuf {
+fn run(tag: &str, overrides: &[&str]) -> common::Scratch {
     common::run_into(&format!("report-{tag}"), "small_die.ron", overrides)
 }
 

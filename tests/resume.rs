@@ -4,20 +4,19 @@
 use sinterdem::config::load_pipeline;
 use sinterdem::run::{RunOptions, run_pipeline, run_pipeline_partial};
 use sinterdem::sim::{Progress, RunSummary};
+mod common;
+
+use common::Scratch;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn pipeline(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/pipelines")
-        .join(file)
+    common::project("tests/pipelines").join(file)
 }
 
-fn scratch(tag: &str) -> PathBuf {
-    let out = std::env::temp_dir().join(format!("sinterdem-resume-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    out
+fn scratch(tag: &str) -> Scratch {
+    Scratch::new(&format!("resume-{tag}"))
 }
 
 /// Raises SIGINT's flag once the run is `after` progress steps into phase `phase`.
@@ -56,7 +55,7 @@ fn run_with(
     run_pipeline(&loaded, &opts, &mut ())
 }
 
-fn uninterrupted(file: &str, tag: &str) -> (RunSummary, PathBuf) {
+fn uninterrupted(file: &str, tag: &str) -> (RunSummary, Scratch) {
     let out = scratch(tag);
     (run_with(file, &[], &out, None).unwrap(), out)
 }
@@ -67,7 +66,7 @@ fn stopped_and_resumed(
     phase: &'static str,
     after: u64,
     tag: &str,
-) -> (RunSummary, PathBuf) {
+) -> (RunSummary, Scratch) {
     let loaded = load_pipeline(&pipeline(file), &[]).unwrap();
     let first = scratch(&format!("{tag}-first"));
     let flag = Arc::new(AtomicUsize::new(0));
@@ -78,7 +77,7 @@ fn stopped_and_resumed(
         first: None,
     };
     let opts = RunOptions {
-        out_dir: first.clone(),
+        out_dir: first.to_path_buf(),
         quiet: true,
         ..Default::default()
     };
@@ -90,7 +89,7 @@ fn stopped_and_resumed(
     assert!(checkpoint.is_file(), "the interrupt wrote a checkpoint");
     let second = scratch(&format!("{tag}-second"));
     let opts = RunOptions {
-        out_dir: second.clone(),
+        out_dir: second.to_path_buf(),
         quiet: true,
         resume: Some(checkpoint),
     };
@@ -184,7 +183,6 @@ fn a_checkpoint_of_another_pipeline_is_refused() {
 #[test]
 fn a_file_that_is_not_a_checkpoint_is_refused_with_exit_code_2() {
     let bogus = scratch("bogus");
-    std::fs::create_dir_all(&bogus).unwrap();
     let file = bogus.join("x.checkpoint");
     std::fs::write(&file, "Pipeline(name: \"no\")").unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_sinterdem"))

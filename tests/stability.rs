@@ -127,14 +127,13 @@ fn steps_below_the_stable_limit_stay_bounded_and_above_it_are_refused() {
 fn recordings_never_hold_a_non_finite_number() {
     // (the whole small hot-pressing process: it also shows that the energy-growth check never
     // fires in a stable run)
-    let out = std::env::temp_dir().join(format!("sinterdem-finite-{}", std::process::id()));
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/pipelines/small_hot_press.ron");
+    let out = common::Scratch::new("finite");
+    let path = common::project("tests/pipelines/small_hot_press.ron");
     let loaded = sinterdem::config::load_pipeline(&path, &[]).unwrap();
     sinterdem::run::run_pipeline(
         &loaded,
         &sinterdem::run::RunOptions {
-            out_dir: out.clone(),
+            out_dir: out.to_path_buf(),
             quiet: true,
             ..Default::default()
         },
@@ -152,10 +151,10 @@ fn recordings_never_hold_a_non_finite_number() {
 
 #[test]
 fn an_unwritable_output_directory_is_refused_before_the_run() {
-    let blocker = std::env::temp_dir().join(format!("sinterdem-blocker-{}", std::process::id()));
+    let dir = common::Scratch::new("blocker");
+    let blocker = dir.join("blocker");
     std::fs::write(&blocker, "a file, not a directory").unwrap();
-    let pipeline =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron");
+    let pipeline = common::project("tests/pipelines/small_die.ron");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_sinterdem"))
         .args(["run", pipeline.to_str().unwrap(), "--quiet", "--out"])
         .arg(blocker.join("sub"))

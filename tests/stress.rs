@@ -52,7 +52,7 @@ fn particle_stress_of_a_sphere_under_known_forces_equals_the_hand_computed_tenso
 #[test]
 fn both_averages_agree_to_round_off_in_a_die() {
     let loaded = sinterdem::config::load_pipeline(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron"),
+        &common::project("tests/pipelines/small_die.ron"),
         &["phases.1.duration=5.0".to_string()],
     )
     .unwrap();
@@ -68,19 +68,15 @@ fn both_averages_agree_to_round_off_in_a_die() {
 }
 
 fn dense_periodic(zeta: f64, duration: f64) -> Simulation {
-    let first = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/bench/data/dense_1751.csv"
-    ))
-    .unwrap();
+    let first = std::fs::read_to_string(common::project("bench/data/dense_1751.csv")).unwrap();
     let side = sinterdem::powder::periodic_side(&first).expect("the packing states its box");
     let text = format!(
         "Pipeline(name: \"dense\", material: Material(name: \"bench\", density: 5910.0, contact_stiffness: 1.0e4, \
            damping_ratio: {zeta}), \
-         powder: File(\"{}/bench/data/dense_1751.csv\"), container: PeriodicBox(size: ({side:e}, {side:e}, {side:e})), \
+         powder: File(\"{}\"), container: PeriodicBox(size: ({side:e}, {side:e}, {side:e})), \
          integrator: Integrator(time_step: Fixed(3.0e-9), mass_scaling: 1.0), \
          phases: [Compaction(duration: {duration:e})])",
-        env!("CARGO_MANIFEST_DIR")
+        common::project("bench/data/dense_1751.csv").display()
     );
     sim_from(&text)
 }
@@ -184,7 +180,7 @@ fn assert_fields_average_back(s: &Sample, volume: f64) {
 #[test]
 fn layer_and_ring_fields_average_back_to_the_specimen_value() {
     let loaded = sinterdem::config::load_pipeline(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pipelines/small_die.ron"),
+        &common::project("tests/pipelines/small_die.ron"),
         &[
             "phases.1.duration=5.0".to_string(),
             "record.layers=5".into(),

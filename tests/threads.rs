@@ -1,14 +1,15 @@
 //! Determinism across thread counts: the parallel force loop gives bitwise the same state as
 //! the serial one (benchmark packing of 10000 particles: ten force-loop blocks, many pairs across them).
 
+mod common;
+
 use sinterdem::Simulation;
 use sinterdem::config::load_pipeline;
 use sinterdem::forces::SolverBodies;
 use sinterdem::process::StepMode;
-use std::path::Path;
 
 fn state_after(threads: usize, steps: usize) -> Vec<u64> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/bench_dense_10000.ron");
+    let path = common::project("pipelines/bench_dense_10000.ron");
     let loaded = load_pipeline(&path, &[]).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -40,12 +41,8 @@ fn one_and_two_threads_give_bitwise_identical_states() {
 
 /// Record the benchmark packing's first 200 steps (a sample every 20) with `threads` workers.
 fn recordings_with(threads: usize) -> (Vec<u8>, Vec<u8>) {
-    let out = std::env::temp_dir().join(format!(
-        "sinterdem-threads-{}-{threads}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&out);
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/bench_dense_10000.ron");
+    let out = common::Scratch::new(&format!("threads-{threads}"));
+    let path = common::project("pipelines/bench_dense_10000.ron");
     let mut overrides = vec![
         "phases.0.duration=6.0e-7".to_string(),
         "record.every=6.0e-8".to_string(),
@@ -62,7 +59,7 @@ fn recordings_with(threads: usize) -> (Vec<u8>, Vec<u8>) {
         .unwrap();
     pool.install(|| {
         let opts = sinterdem::run::RunOptions {
-            out_dir: out.clone(),
+            out_dir: out.to_path_buf(),
             quiet: true,
             ..Default::default()
         };

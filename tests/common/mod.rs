@@ -5,7 +5,17 @@ use sinterdem::Simulation;
 use sinterdem::config::parse_pipeline;
 use sinterdem::forces::SolverBodies;
 use sinterdem::neighbour::ContactList;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// `rel` inside the project. The directory is read when the test runs (cargo sets
+/// `CARGO_MANIFEST_DIR` for it), not when it is compiled: a test binary built from one clone and
+/// reused from a build cache by another must read the other's files.
+pub fn project(rel: impl AsRef<Path>) -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+        .join(rel)
+}
 
 /// A simulation from RON text.
 pub fn sim_from(text: &str) -> Simulation {
@@ -33,18 +43,52 @@ pub fn material(zeta: f64) -> String {
     )
 }
 
+/// A test's scratch directory, `sinterdem-TAG-PID` under the system's temporary directory,
+/// created empty. It is removed when it goes out of scope in a test that passes, and kept (and
+/// named on stderr) when the test fails, to look at what the run wrote.
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    pub fn new(tag: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("sinterdem-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+        Scratch(dir)
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("scratch directory kept: {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
 /// Run `tests/pipelines/FILE` with `overrides` through the command's own path (recorders,
 /// plots, report) into a fresh scratch directory named after `tag`; returns the directory.
-pub fn run_into(tag: &str, file: &str, overrides: &[&str]) -> std::path::PathBuf {
-    let out = std::env::temp_dir().join(format!("sinterdem-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/pipelines")
-        .join(file);
+pub fn run_into(tag: &str, file: &str, overrides: &[&str]) -> Scratch {
+    let out = Scratch::new(tag);
+    let path = project("tests/pipelines").join(file);
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = sinterdem::config::load_pipeline(&path, &o).unwrap_or_else(|e| panic!("{e}"));
     let opts = sinterdem::run::RunOptions {
-        out_dir: out.clone(),
+        out_dir: out.to_path_buf(),
         quiet: true,
         ..Default::default()
     };
