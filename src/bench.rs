@@ -36,6 +36,27 @@ pub struct KernelTiming {
     pub rebuilds: u64,
     /// Peak resident memory of the process per particle, bytes (Linux `VmHWM`), if known.
     pub bytes_per_particle: Option<f64>,
+    /// Wall seconds of the timed steps spent in each stage of the step, in step order.
+    pub stages: Vec<(crate::step::StepSet, f64)>,
+}
+
+impl KernelTiming {
+    /// "contact forces 55.0 %, neighbours 21.3 %, …": the stages' shares of the timed steps' wall
+    /// time in step order, then the time outside the step schedule ("between steps"); shares
+    /// below 0.05 % left out.
+    pub fn stage_shares(&self) -> String {
+        let staged: f64 = self.stages.iter().map(|s| s.1).sum();
+        let between = (self.seconds - staged).max(0.0);
+        let total = self.seconds.max(staged);
+        self.stages
+            .iter()
+            .map(|(set, t)| (set.name(), *t))
+            .chain([("between steps", between)])
+            .filter(|s| s.1 >= 5e-4 * total)
+            .map(|(name, t)| format!("{name} {:.1} %", 100.0 * t / total))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 /// Peak resident memory of this process, bytes (Linux `VmHWM`).
@@ -56,9 +77,21 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         .world()
         .resource::<crate::neighbour::VerletList>()
         .builds;
+    sim.app
+        .world_mut()
+        .insert_resource(crate::step::StageTimes::default());
     let t = Instant::now();
     sim.advance(steps);
     let seconds = t.elapsed().as_secs_f64();
+    let stage_times = sim
+        .app
+        .world_mut()
+        .remove_resource::<crate::step::StageTimes>()
+        .unwrap_or_default();
+    let stages = crate::step::StepSet::ALL
+        .into_iter()
+        .zip(stage_times.seconds)
+        .collect();
     let contacts = sim
         .app
         .world()
@@ -86,6 +119,7 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         candidates,
         rebuilds,
         bytes_per_particle: peak_memory().map(|m| m as f64 / n as f64),
+        stages,
     })
 }
 

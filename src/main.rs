@@ -239,6 +239,7 @@ fn command(cli: Cli) -> ExitCode {
                         t.bytes_per_particle
                             .map_or("?".to_string(), |b| format!("{b:.0}"))
                     );
+                    println!("  time by stage: {}", t.stage_shares());
                 }
                 Some(v) => {
                     let (path, values) = v.split_once('=').ok_or_else(|| {

@@ -415,6 +415,14 @@ static COMPRESS: [[u32; 8]; 16] = {
     t
 };
 
+/// `v` at length `len`, keeping what it holds (the caller overwrites every entry) and filling
+/// only room it did not have with `fill`: a rebuild reuses the last-but-one list's arrays
+/// without writing each entry twice.
+fn reuse<T: Clone>(v: &mut Vec<T>, len: usize, fill: T) {
+    v.truncate(len);
+    v.resize(len, fill);
+}
+
 /// The pair-indexed arrays of a run of rows.
 struct RowPart<'a> {
     pairs: &'a mut [(u32, u32)],
@@ -548,7 +556,6 @@ impl VerletList {
         self.moved = Some(0.0);
         self.reference.clear();
         self.reference.extend_from_slice(x);
-        contacts.new_pairs.clear();
         if n == 0 {
             contacts.pairs.clear();
             contacts.state.clear();
@@ -686,7 +693,8 @@ impl VerletList {
         let cursor = &mut contacts.new_cursor;
         cursor.clear();
         cursor.extend_from_slice(&rows[..n]);
-        contacts.new_pairs.resize(rows[n] as usize, (0, 0));
+        // every entry is written below (and in `finish`): only new room is initialised
+        reuse(&mut contacts.new_pairs, rows[n] as usize, (0, 0));
         for out in &chunk_pairs[..chunks] {
             for &(i, j) in out {
                 let c = &mut cursor[i as usize];
@@ -702,10 +710,8 @@ impl VerletList {
             contacts.index_rows(old_n);
         }
         let total = contacts.new_pairs.len();
-        contacts.new_state.clear();
-        contacts.new_state.resize(total, ContactState::default());
-        contacts.sqrt_reduced_mass.clear();
-        contacts.sqrt_reduced_mass.resize(total, 0.0);
+        reuse(&mut contacts.new_state, total, ContactState::default());
+        reuse(&mut contacts.sqrt_reduced_mass, total, 0.0);
         let (old_rows, old_pairs, old_state) =
             (&contacts.row_start, &contacts.pairs, &contacts.state);
         // row by row, in parallel chunks of rows: sort the row by j (the force loop's summation
@@ -736,9 +742,11 @@ impl VerletList {
                     while k < old.len() && old[k].1 < j {
                         k += 1;
                     }
-                    if k < old.len() && old[k].1 == j {
-                        *s = old_state[first + k];
-                    }
+                    *s = if k < old.len() && old[k].1 == j {
+                        old_state[first + k]
+                    } else {
+                        ContactState::default()
+                    };
                     let (a, b) = (m[i as usize], m[j as usize]);
                     *rm = (a * b / (a + b)).sqrt();
                 }

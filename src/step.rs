@@ -33,7 +33,7 @@ pub struct PhysicsStep;
 ///    (not when evaluating).
 /// 8. `Control` — punch servo, moving walls (not when evaluating).
 /// 9. `Clock` — process time and step count (not when evaluating).
-#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum StepSet {
     /// Profiles and the solver view.
     Prepare,
@@ -53,6 +53,58 @@ pub enum StepSet {
     Control,
     /// The clock.
     Clock,
+}
+
+impl StepSet {
+    /// The sets in the order a step runs them.
+    pub const ALL: [StepSet; 9] = [
+        StepSet::Prepare,
+        StepSet::Neighbours,
+        StepSet::ContactForces,
+        StepSet::WallForces,
+        StepSet::BodyForces,
+        StepSet::Measure,
+        StepSet::Integrate,
+        StepSet::Control,
+        StepSet::Clock,
+    ];
+
+    /// A short name for people.
+    pub fn name(self) -> &'static str {
+        match self {
+            StepSet::Prepare => "prepare",
+            StepSet::Neighbours => "neighbours",
+            StepSet::ContactForces => "contact forces",
+            StepSet::WallForces => "wall forces",
+            StepSet::BodyForces => "body forces",
+            StepSet::Measure => "measure",
+            StepSet::Integrate => "integrate",
+            StepSet::Control => "control",
+            StepSet::Clock => "clock",
+        }
+    }
+}
+
+/// Wall time of each [`StepSet`] summed over the steps run while this resource exists (the
+/// kernel benchmark inserts it; without it the step reads no clock): `seconds[k]` belongs to
+/// `StepSet::ALL[k]`.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct StageTimes {
+    /// Seconds per set.
+    pub seconds: [f64; 9],
+    last: Option<std::time::Instant>,
+}
+
+/// The system that stands between set `k - 1` and set `k` (`k = 9`: after the last): it charges
+/// the time since the previous mark to set `k - 1`.
+fn stage_mark(k: usize) -> impl FnMut(ResMut<StageTimes>) {
+    move |mut t: ResMut<StageTimes>| {
+        let now = std::time::Instant::now();
+        if let (Some(last), true) = (t.last, k > 0) {
+            t.seconds[k - 1] += (now - last).as_secs_f64();
+        }
+        t.last = Some(now);
+    }
 }
 
 /// The material, as a resource.
@@ -151,6 +203,18 @@ impl Plugin for StepPlugin {
                 write_back.run_if(evaluating).after(StepSet::Clock),
             ),
         );
+        for k in 0..=StepSet::ALL.len() {
+            let mut mark = stage_mark(k)
+                .run_if(resource_exists::<StageTimes>)
+                .into_configs();
+            if k > 0 {
+                mark = mark.after(StepSet::ALL[k - 1]);
+            }
+            if k < StepSet::ALL.len() {
+                mark = mark.before(StepSet::ALL[k]);
+            }
+            app.add_systems(PhysicsStep, mark);
+        }
     }
 }
 
