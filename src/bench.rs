@@ -123,6 +123,93 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
     })
 }
 
+/// One thread count's share of [`kernel_interleaved`].
+#[derive(Debug, Clone)]
+pub struct ThreadTiming {
+    /// Threads of the pool.
+    pub threads: usize,
+    /// Wall seconds summed over this count's bursts.
+    pub seconds: f64,
+    /// Nanoseconds per particle-step over all its bursts.
+    pub ns_per_particle_step: f64,
+    /// Nanoseconds per particle-step of its fastest burst.
+    pub fastest_burst_ns: f64,
+    /// Nanoseconds per particle-step in each stage of the step, over all its bursts.
+    pub stages: [f64; 9],
+}
+
+/// Time `steps` steps of the first phase (after `warm` untimed ones) once for each entry of
+/// `threads`, in bursts of `burst` steps that take turns: burst 1 with the first count, burst 1
+/// with the second, …, then burst 2 with each. All counts advance the same simulation (its
+/// states are bitwise the same for any thread count), so each sees the same mix of packing
+/// states, and a machine whose speed drifts over seconds (a shared VM) slows every count alike.
+/// The counts share the current rayon pool (see [`crate::workers::limit_threads`]); a count
+/// above its size is refused.
+pub fn kernel_interleaved(
+    loaded: &LoadedPipeline,
+    steps: u64,
+    warm: u64,
+    threads: &[usize],
+    burst: u64,
+) -> Result<Vec<ThreadTiming>, Error> {
+    let pool = rayon::current_num_threads();
+    if let Some(&t) = threads.iter().find(|&&t| t == 0 || t > pool) {
+        return Err(crate::InputError::new(
+            &loaded.path,
+            0,
+            0,
+            "--compare-threads",
+            format!("{t} threads: give counts from 1 to {pool} (the pool's size)"),
+        )
+        .into());
+    }
+    let mut sim = Simulation::new(loaded)?;
+    let n = sim.particle_count().max(1) as f64;
+    sim.begin_phase(0);
+    sim.advance(warm);
+    let burst = burst.max(1);
+    let mut out: Vec<ThreadTiming> = threads
+        .iter()
+        .map(|&t| ThreadTiming {
+            threads: t,
+            seconds: 0.0,
+            ns_per_particle_step: 0.0,
+            fastest_burst_ns: f64::INFINITY,
+            stages: [0.0; 9],
+        })
+        .collect();
+    let mut done = 0;
+    while done < steps {
+        let m = burst.min(steps - done);
+        for o in &mut out {
+            let _limit = crate::workers::limit_threads(o.threads);
+            sim.app
+                .world_mut()
+                .insert_resource(crate::step::StageTimes::default());
+            let t = Instant::now();
+            sim.advance(m);
+            let s = t.elapsed().as_secs_f64();
+            let staged = sim
+                .app
+                .world_mut()
+                .remove_resource::<crate::step::StageTimes>()
+                .unwrap_or_default();
+            o.seconds += s;
+            o.fastest_burst_ns = o.fastest_burst_ns.min(s * 1e9 / (n * m as f64));
+            for (a, b) in o.stages.iter_mut().zip(staged.seconds) {
+                *a += b;
+            }
+        }
+        done += m;
+    }
+    let per = 1e9 / (n * steps.max(1) as f64);
+    for o in &mut out {
+        o.ns_per_particle_step = o.seconds * per;
+        o.stages.iter_mut().for_each(|t| *t *= per);
+    }
+    Ok(out)
+}
+
 /// One variant of a `--vary` run.
 #[derive(Debug, Clone)]
 pub struct VariantResult {

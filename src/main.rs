@@ -58,6 +58,16 @@ enum Command {
         /// compared with the most accurate.
         #[arg(long)]
         vary: Option<String>,
+        /// Time the kernel with each of these thread counts in turn, in interleaved bursts of 50
+        /// steps (fair on a machine whose speed drifts), and print each one's speed-up over the
+        /// first.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            value_name = "T1,T2,…",
+            conflicts_with = "vary"
+        )]
+        compare_threads: Vec<usize>,
         /// Timed steps of the kernel benchmark (default: the first phase's steps).
         #[arg(long)]
         steps: Option<u64>,
@@ -136,7 +146,15 @@ fn main() -> ExitCode {
     // parallel force loop share the same threads instead of competing for the cores
     // one thread by default: on 2 cores two threads pay only from about 10^4 particles on (see
     // docs/performance.md); results are bitwise the same for any count
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(cli.threads.unwrap_or(1).max(1));
+    // (a thread comparison needs a pool as large as its largest count)
+    let compared = match &cli.command {
+        Some(Command::Bench {
+            compare_threads, ..
+        }) => compare_threads.iter().copied().max(),
+        _ => None,
+    };
+    let threads = cli.threads.or(compared).unwrap_or(1).max(1);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads);
     match pool.build() {
         Ok(pool) => pool.install(|| command(cli)),
         Err(e) => {
@@ -209,12 +227,60 @@ fn command(cli: Cli) -> ExitCode {
         Command::Bench {
             file,
             vary,
+            compare_threads,
             steps,
             set,
             out,
         } => (|| {
             let loaded = load(&file, &set)?;
             match vary {
+                None if !compare_threads.is_empty() => {
+                    let sim = sinterdem::Simulation::new(&loaded)?;
+                    let steps = steps.unwrap_or(sim.plans[0].steps.saturating_sub(100).max(1));
+                    drop(sim);
+                    let timings = sinterdem::bench::kernel_interleaved(
+                        &loaded,
+                        steps,
+                        100,
+                        &compare_threads,
+                        50,
+                    )?;
+                    let first = timings[0].ns_per_particle_step;
+                    for t in &timings {
+                        println!(
+                            "{}: {} thread{}: {:.1} ns per particle-step over {steps} steps (fastest burst of 50: {:.1}), speed-up {:.2}",
+                            loaded.pipeline.name,
+                            t.threads,
+                            if t.threads == 1 { "" } else { "s" },
+                            t.ns_per_particle_step,
+                            t.fastest_burst_ns,
+                            first / t.ns_per_particle_step
+                        );
+                    }
+                    // the stages that cost at least 1 % with one of the counts
+                    let big = |k: usize| {
+                        timings
+                            .iter()
+                            .any(|t| t.stages[k] >= 0.01 * t.ns_per_particle_step)
+                    };
+                    for (k, set) in sinterdem::step::StepSet::ALL
+                        .iter()
+                        .enumerate()
+                        .filter(|(k, _)| big(*k))
+                    {
+                        let ns: Vec<String> = timings
+                            .iter()
+                            .map(|t| format!("{:.1}", t.stages[k]))
+                            .collect();
+                        println!(
+                            "  {:<15} {} ns (speed-up {:.2})",
+                            set.name(),
+                            ns.join(" / "),
+                            timings[0].stages[k]
+                                / timings.last().map_or(1.0, |t| t.stages[k]).max(1e-30)
+                        );
+                    }
+                }
                 None => {
                     let sim = sinterdem::Simulation::new(&loaded)?;
                     let steps = steps.unwrap_or(sim.plans[0].steps.saturating_sub(100).max(1));

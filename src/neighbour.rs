@@ -139,7 +139,7 @@ pub struct ContactList {
 /// per space, so the per-particle test has no branch on the container).
 fn moved_beyond<S: Space>(space: &S, x: &[Vec3], reference: &[Vec3], limit: f64) -> bool {
     let moved = |(a, b): (&Vec3, &Vec3)| space.delta(b, a).norm_squared() > limit;
-    if rayon::current_num_threads() > 1 && x.len() >= 8192 {
+    if crate::workers::threads() > 1 && x.len() >= 8192 {
         use rayon::prelude::*;
         x.par_iter().zip(reference).any(moved)
     } else {
@@ -667,7 +667,7 @@ impl VerletList {
                 _ => grid.scan(&FreeSpace, cells, out),
             }
         };
-        if rayon::current_num_threads() > 1 && chunks > 1 {
+        if crate::workers::threads() > 1 && chunks > 1 {
             use rayon::prelude::*;
             chunk_pairs[..chunks]
                 .par_iter_mut()
@@ -757,7 +757,7 @@ impl VerletList {
             state: &mut contacts.new_state,
             sqrt_reduced_mass: &mut contacts.sqrt_reduced_mass,
         };
-        row_chunks(&rows, 0..n, part, rayon::current_num_threads() > 1, &finish);
+        row_chunks(&rows, 0..n, part, crate::workers::threads() > 1, &finish);
         contacts.new_row_start = std::mem::replace(&mut contacts.row_start, rows);
         std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
         std::mem::swap(&mut contacts.state, &mut contacts.new_state);

@@ -499,7 +499,7 @@ fn integrate_in<S: Space>(
         }
         (bad, most)
     };
-    let (bad, moved) = if rayon::current_num_threads() > 1 && x.len() >= 8192 {
+    let (bad, moved) = if crate::workers::threads() > 1 && x.len() >= 8192 {
         use rayon::prelude::*;
         // in the force loop's blocks, so that a thread updates the particles it summed
         let size = crate::neighbour::PairBlocks::size_for(x.len());

@@ -11,7 +11,37 @@
 
 use crate::neighbour::PairBlocks;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// See [`limit_threads`].
+static LIMIT: AtomicUsize = AtomicUsize::new(usize::MAX);
+
+/// The threads a step's parallel sections use: the current rayon pool's, at most the limit of
+/// a live [`ThreadLimit`]. Every parallel section asks here, never rayon directly.
+pub fn threads() -> usize {
+    rayon::current_num_threads().min(LIMIT.load(Ordering::Relaxed))
+}
+
+/// While alive, the steps use at most this many of the pool's threads (the others sleep): the
+/// thread comparison of `sinterdem bench` times several counts on one pool in turn. It is one
+/// setting for the process; the previous one returns when the guard is dropped.
+#[derive(Debug)]
+pub struct ThreadLimit {
+    previous: usize,
+}
+
+/// Use at most `n` (≥ 1) threads until the returned guard is dropped.
+pub fn limit_threads(n: usize) -> ThreadLimit {
+    ThreadLimit {
+        previous: LIMIT.swap(n.max(1), Ordering::Relaxed),
+    }
+}
+
+impl Drop for ThreadLimit {
+    fn drop(&mut self) {
+        LIMIT.store(self.previous, Ordering::Relaxed);
+    }
+}
 
 /// While alive, rayon's other workers poll for work instead of sleeping (only with more than
 /// one thread; a single thread has nothing to keep awake).
@@ -26,7 +56,7 @@ impl KeepWarm {
     /// loop is one block and the pollers would only compete with the working thread (measured:
     /// 10 % slower at 1751 particles).
     pub fn start(particles: usize) -> Option<Self> {
-        let threads = rayon::current_num_threads();
+        let threads = threads();
         if threads < 2 || particles < PairBlocks::SEVERAL_FROM {
             return None;
         }

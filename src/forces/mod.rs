@@ -550,7 +550,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     } = contacts;
     let mut cross = std::mem::take(&mut blocks.cross_force);
     let count = blocks.pair_start.len() - 1;
-    let parallel = rayon::current_num_threads() > 1 && count > 1;
+    let parallel = crate::workers::threads() > 1 && count > 1;
     let run = BlockRun {
         first: 0,
         count,
