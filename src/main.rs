@@ -139,7 +139,19 @@ fn fix_mmap_threshold() {
     }
 }
 
+/// A command whose output goes to a pipe that closed (`sinterdem bench … | head -1`) ends
+/// quietly, as Unix tools do, instead of panicking at its next `println!` (Rust ignores SIGPIPE
+/// and reports the broken pipe as an error).
+fn default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: restores a signal's default disposition before any thread starts
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    default_sigpipe();
     fix_mmap_threshold();
     let cli = Cli::parse();
     // the whole command runs on a worker of the pool, so that the step's serial parts and its

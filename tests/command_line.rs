@@ -168,3 +168,23 @@ fn cold_compaction_pipeline_reaches_30_mpa_at_the_end_of_compaction() {
     assert_eq!(phases.first(), Some(&"filling"));
     assert_eq!(phases.last(), Some(&"unloading"));
 }
+
+#[cfg(unix)]
+#[test]
+fn output_into_a_closed_pipe_ends_quietly_without_a_panic() {
+    // `sinterdem check … | head -0`: the reading end is closed before the command writes
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let pipeline = common::project("tests/pipelines/small_die.ron");
+    let out = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
+        .arg("check")
+        .arg(&pipeline)
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(13), "ended by SIGPIPE: {err}");
+}
