@@ -86,3 +86,28 @@ impl Drop for KeepWarm {
         self.stop.store(true, Ordering::Relaxed);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_thread_limit_caps_the_pool_and_is_lifted_when_dropped() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            assert_eq!(threads(), 2);
+            {
+                let _one = limit_threads(1);
+                assert_eq!(threads(), 1);
+                assert!(
+                    KeepWarm::start(1 << 20).is_none(),
+                    "no poller for one thread"
+                );
+            }
+            assert_eq!(threads(), 2);
+        });
+    }
+}

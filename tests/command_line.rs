@@ -188,3 +188,30 @@ fn output_into_a_closed_pipe_ends_quietly_without_a_panic() {
     use std::os::unix::process::ExitStatusExt;
     assert_eq!(out.status.signal(), Some(13), "ended by SIGPIPE: {err}");
 }
+
+#[test]
+fn bench_prints_time_by_stage_and_compares_thread_counts() {
+    let pipeline = common::project("pipelines/bench_dense_1751.ron");
+    let p = pipeline.to_str().unwrap();
+    let (code, out, err) = sinterdem(&["bench", p, "--steps", "40"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("ns per particle-step (1 thread)"), "{out}");
+    assert!(
+        out.contains("time by stage: prepare") && out.contains("contact forces"),
+        "{out}"
+    );
+    let (code, out, err) = sinterdem(&["bench", p, "--steps", "60", "--compare-threads", "1,2"]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = out.lines().filter(|l| l.contains("speed-up")).collect();
+    assert!(
+        lines.len() >= 3
+            && lines[0].contains("1 thread:")
+            && lines[0].ends_with("speed-up 1.00")
+            && lines[1].contains("2 threads:"),
+        "{out}"
+    );
+    assert!(out.contains("contact forces"), "{out}");
+    let (code, _, err) = sinterdem(&["bench", p, "--steps", "10", "--compare-threads", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--compare-threads"), "{err}");
+}
