@@ -66,6 +66,22 @@ pub fn peak_memory() -> Option<u64> {
     Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
 }
 
+/// Advance `steps` steps; returns their wall seconds and the seconds of each stage of the step
+/// (in the order of [`crate::step::StepSet::ALL`]).
+fn timed_advance(sim: &mut Simulation, steps: u64) -> (f64, [f64; 9]) {
+    let world = sim.app.world_mut();
+    world.insert_resource(crate::step::StageTimes::default());
+    let t = Instant::now();
+    sim.advance(steps);
+    let seconds = t.elapsed().as_secs_f64();
+    let stages = sim
+        .app
+        .world_mut()
+        .remove_resource::<crate::step::StageTimes>()
+        .unwrap_or_default();
+    (seconds, stages.seconds)
+}
+
 /// Time `steps` steps of the first phase after `warm` untimed ones.
 pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTiming, Error> {
     let mut sim = Simulation::new(loaded)?;
@@ -77,20 +93,10 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         .world()
         .resource::<crate::neighbour::VerletList>()
         .builds;
-    sim.app
-        .world_mut()
-        .insert_resource(crate::step::StageTimes::default());
-    let t = Instant::now();
-    sim.advance(steps);
-    let seconds = t.elapsed().as_secs_f64();
-    let stage_times = sim
-        .app
-        .world_mut()
-        .remove_resource::<crate::step::StageTimes>()
-        .unwrap_or_default();
+    let (seconds, stage_seconds) = timed_advance(&mut sim, steps);
     let stages = crate::step::StepSet::ALL
         .into_iter()
-        .zip(stage_times.seconds)
+        .zip(stage_seconds)
         .collect();
     let contacts = sim
         .app
@@ -183,20 +189,10 @@ pub fn kernel_interleaved(
         let m = burst.min(steps - done);
         for o in &mut out {
             let _limit = crate::workers::limit_threads(o.threads);
-            sim.app
-                .world_mut()
-                .insert_resource(crate::step::StageTimes::default());
-            let t = Instant::now();
-            sim.advance(m);
-            let s = t.elapsed().as_secs_f64();
-            let staged = sim
-                .app
-                .world_mut()
-                .remove_resource::<crate::step::StageTimes>()
-                .unwrap_or_default();
+            let (s, staged) = timed_advance(&mut sim, m);
             o.seconds += s;
             o.fastest_burst_ns = o.fastest_burst_ns.min(s * 1e9 / (n * m as f64));
-            for (a, b) in o.stages.iter_mut().zip(staged.seconds) {
+            for (a, b) in o.stages.iter_mut().zip(staged) {
                 *a += b;
             }
         }

@@ -162,21 +162,10 @@ impl Plugin for StepPlugin {
             ..Default::default()
         });
         app.add_schedule(schedule);
-        app.configure_sets(
-            PhysicsStep,
-            (
-                StepSet::Prepare,
-                StepSet::Neighbours,
-                StepSet::ContactForces,
-                StepSet::WallForces,
-                StepSet::BodyForces,
-                StepSet::Measure,
-                StepSet::Integrate,
-                StepSet::Control,
-                StepSet::Clock,
-            )
-                .chain(),
-        );
+        // the sets run one after the other, in the order of `StepSet::ALL`
+        for pair in StepSet::ALL.windows(2) {
+            app.configure_sets(PhysicsStep, pair[1].after(pair[0]));
+        }
         app.init_resource::<StepTally>()
             .init_resource::<ComponentsStale>()
             .init_resource::<Sample>()
