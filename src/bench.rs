@@ -69,16 +69,11 @@ pub fn peak_memory() -> Option<u64> {
 /// Advance `steps` steps; returns their wall seconds and the seconds of each stage of the step
 /// (in the order of [`crate::step::StepSet::ALL`]).
 fn timed_advance(sim: &mut Simulation, steps: u64) -> (f64, [f64; 9]) {
-    let world = sim.app.world_mut();
-    world.insert_resource(crate::step::StageTimes::default());
+    crate::step::clock_stages(&mut sim.app);
     let t = Instant::now();
     sim.advance(steps);
     let seconds = t.elapsed().as_secs_f64();
-    let stages = sim
-        .app
-        .world_mut()
-        .remove_resource::<crate::step::StageTimes>()
-        .unwrap_or_default();
+    let stages = sim.app.world().resource::<crate::step::StageTimes>();
     (seconds, stages.seconds)
 }
 

@@ -139,7 +139,7 @@ pub struct ContactList {
 /// per space, so the per-particle test has no branch on the container).
 fn moved_beyond<S: Space>(space: &S, x: &[Vec3], reference: &[Vec3], limit: f64) -> bool {
     let moved = |(a, b): (&Vec3, &Vec3)| space.delta(b, a).norm_squared() > limit;
-    if crate::workers::threads() > 1 && x.len() >= 8192 {
+    if crate::workers::threads() > 1 && x.len() >= PARALLEL_FROM {
         use rayon::prelude::*;
         x.par_iter().zip(reference).any(moved)
     } else {
@@ -415,6 +415,24 @@ static COMPRESS: [[u32; 8]; 16] = {
     t
 };
 
+/// `v` := `of(j)` for the particles `j` of `items` (in cell order), then [`SCAN_PAD`] zeros;
+/// with `parallel` in rayon tasks (the same values).
+fn in_cell_order(
+    v: &mut Vec<f64>,
+    items: &[u32],
+    parallel: bool,
+    of: impl Fn(usize) -> f64 + Sync,
+) {
+    v.clear();
+    if parallel {
+        use rayon::prelude::*;
+        v.par_extend(items.par_iter().map(|&j| of(j as usize)));
+    } else {
+        v.extend(items.iter().map(|&j| of(j as usize)));
+    }
+    v.extend([0.0; SCAN_PAD]);
+}
+
 /// `v` at length `len`, keeping what it holds (the caller overwrites every entry) and filling
 /// only room it did not have with `fill`: a rebuild reuses the last-but-one list's arrays
 /// without writing each entry twice.
@@ -463,6 +481,10 @@ fn row_chunks(
         || row_chunks(rows, mid..range.end, b, true, work),
     );
 }
+
+/// The particle count from which a rebuild's serial parts run in two halves with threads (the
+/// integration's and the displacement check's threshold too).
+pub const PARALLEL_FROM: usize = 8192;
 
 /// Particles per task of a Verlet rebuild.
 pub const REBUILD_CHUNK: usize = 512;
@@ -605,13 +627,22 @@ impl VerletList {
             // a negative float casts to 0, so the clamp covers both ends
             ((y * scale[k]) as usize).min(dims[k] - 1)
         };
-        self.cell_of.clear();
+        let parallel = crate::workers::threads() > 1 && n >= PARALLEL_FROM;
+        let cell_id =
+            |p: &Vec3| ((coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2)) as u32;
+        if parallel {
+            use rayon::prelude::*;
+            x.par_iter()
+                .map(cell_id)
+                .collect_into_vec(&mut self.cell_of);
+        } else {
+            self.cell_of.clear();
+            self.cell_of.extend(x.iter().map(cell_id));
+        }
         self.cell_start.clear();
         self.cell_start.resize(ncell + 1, 0);
-        for p in x {
-            let c = (coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2);
-            self.cell_of.push(c as u32);
-            self.cell_start[c + 1] += 1;
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
         }
         for c in 0..ncell {
             self.cell_start[c + 1] += self.cell_start[c];
@@ -628,15 +659,11 @@ impl VerletList {
         // coordinates and radii in cell order: the scan reads each neighbour cell
         // contiguously, and the vector scan four candidates with one load per quantity
         let items = &self.cell_items[..n];
-        let pad = |v: &mut Vec<f64>| v.extend([0.0; SCAN_PAD]);
-        for (k, xk) in self.cell_x.iter_mut().enumerate() {
-            xk.clear();
-            xk.extend(items.iter().map(|&j| x[j as usize][k]));
-            pad(xk);
-        }
-        self.cell_r.clear();
-        self.cell_r.extend(items.iter().map(|&j| r[j as usize]));
-        pad(&mut self.cell_r);
+        let [cx, cy, cz] = &mut self.cell_x;
+        in_cell_order(cx, items, parallel, |j| x[j].x);
+        in_cell_order(cy, items, parallel, |j| x[j].y);
+        in_cell_order(cz, items, parallel, |j| x[j].z);
+        in_cell_order(&mut self.cell_r, items, parallel, |j| r[j]);
         let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
         #[cfg(target_arch = "x86_64")]
         let vector = shifts && !self.scalar_scan && std::arch::is_x86_feature_detected!("avx2");
@@ -678,13 +705,36 @@ impl VerletList {
                 scan(c, out);
             }
         }
-        // group the pairs by row i
+        // group the pairs by row i (a counting sort; with threads the rows in two halves, each
+        // half reading every chunk for its own rows: a row keeps its pairs in scan order, so
+        // the list is the same either way)
+        let scanned = &chunk_pairs[..chunks];
+        let split = if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
+            n / 2
+        } else {
+            n
+        };
         let mut rows = std::mem::take(&mut contacts.new_row_start);
         rows.clear();
         rows.resize(n + 1, 0);
-        for out in &chunk_pairs[..chunks] {
-            for &(i, _) in out {
-                rows[i as usize + 1] += 1;
+        {
+            // row i's count at counts[i - first] (rows[i + 1] before the prefix sum)
+            let count = |first: usize, counts: &mut [u32]| {
+                let end = first + counts.len();
+                for out in scanned {
+                    for &(i, _) in out {
+                        let i = i as usize;
+                        if (first..end).contains(&i) {
+                            counts[i - first] += 1;
+                        }
+                    }
+                }
+            };
+            let (low, high) = rows[1..].split_at_mut(split);
+            if split < n {
+                rayon::join(|| count(0, low), || count(split, high));
+            } else {
+                count(0, low);
             }
         }
         for p in 0..n {
@@ -695,11 +745,30 @@ impl VerletList {
         cursor.extend_from_slice(&rows[..n]);
         // every entry is written below (and in `finish`): only new room is initialised
         reuse(&mut contacts.new_pairs, rows[n] as usize, (0, 0));
-        for out in &chunk_pairs[..chunks] {
-            for &(i, j) in out {
-                let c = &mut cursor[i as usize];
-                contacts.new_pairs[*c as usize] = (i, j);
-                *c += 1;
+        {
+            // rows first..first + cursor.len(), whose pairs start at `at` in the list, into `to`
+            let place = |first: usize, cursor: &mut [u32], at: u32, to: &mut [(u32, u32)]| {
+                let end = first + cursor.len();
+                for out in scanned {
+                    for &(i, j) in out {
+                        if (first..end).contains(&(i as usize)) {
+                            let c = &mut cursor[i as usize - first];
+                            to[(*c - at) as usize] = (i, j);
+                            *c += 1;
+                        }
+                    }
+                }
+            };
+            let (c_low, c_high) = cursor.split_at_mut(split);
+            let at = rows[split];
+            let (p_low, p_high) = contacts.new_pairs.split_at_mut(at as usize);
+            if split < n {
+                rayon::join(
+                    || place(0, c_low, 0, p_low),
+                    || place(split, c_high, at, p_high),
+                );
+            } else {
+                place(0, c_low, 0, p_low);
             }
         }
         self.chunk_pairs = chunk_pairs;

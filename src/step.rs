@@ -85,9 +85,9 @@ impl StepSet {
     }
 }
 
-/// Wall time of each [`StepSet`] summed over the steps run while this resource exists (the
-/// kernel benchmark inserts it; without it the step reads no clock): `seconds[k]` belongs to
-/// `StepSet::ALL[k]`.
+/// Wall time of each [`StepSet`] summed over the steps run since [`clock_stages`] (the kernel
+/// benchmark calls it; a simulation without it has no clock in its step): `seconds[k]` belongs
+/// to `StepSet::ALL[k]`.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct StageTimes {
     /// Seconds per set.
@@ -105,6 +105,32 @@ fn stage_mark(k: usize) -> impl FnMut(ResMut<StageTimes>) {
         }
         t.last = Some(now);
     }
+}
+
+/// Time the stages of every following step into a [`StageTimes`] resource, reset here: the
+/// first call puts a clock system between each two sets of the step schedule.
+pub fn clock_stages(app: &mut App) {
+    if !app.world().contains_resource::<StageTimes>() {
+        for k in 0..=StepSet::ALL.len() {
+            let mut mark = stage_mark(k).into_configs();
+            if k > 0 {
+                mark = mark.after(StepSet::ALL[k - 1]);
+            }
+            if k < StepSet::ALL.len() {
+                mark = mark.before(StepSet::ALL[k]);
+            }
+            app.add_systems(PhysicsStep, mark);
+        }
+        app.world_mut().insert_resource(StageTimes::default());
+        // build the schedule now rather than inside the first timed step
+        app.world_mut()
+            .schedule_scope(PhysicsStep, |world, schedule| {
+                schedule
+                    .initialize(world)
+                    .expect("clock systems touch only their own resource")
+            });
+    }
+    app.world_mut().insert_resource(StageTimes::default());
 }
 
 /// The material, as a resource.
@@ -192,18 +218,6 @@ impl Plugin for StepPlugin {
                 write_back.run_if(evaluating).after(StepSet::Clock),
             ),
         );
-        for k in 0..=StepSet::ALL.len() {
-            let mut mark = stage_mark(k)
-                .run_if(resource_exists::<StageTimes>)
-                .into_configs();
-            if k > 0 {
-                mark = mark.after(StepSet::ALL[k - 1]);
-            }
-            if k < StepSet::ALL.len() {
-                mark = mark.before(StepSet::ALL[k]);
-            }
-            app.add_systems(PhysicsStep, mark);
-        }
     }
 }
 
@@ -488,21 +502,22 @@ fn integrate_in<S: Space>(
         }
         (bad, most)
     };
-    let (bad, moved) = if crate::workers::threads() > 1 && x.len() >= 8192 {
-        use rayon::prelude::*;
-        // in the force loop's blocks, so that a thread updates the particles it summed
-        let size = crate::neighbour::PairBlocks::size_for(x.len());
-        x.par_chunks_mut(size)
-            .zip(v.par_chunks_mut(size))
-            .zip(f.par_chunks_mut(size))
-            .zip(m.par_chunks(size))
-            .enumerate()
-            .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
-            // rayon keeps the chunks' order in a reduction: the first non-finite one wins
-            .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
-    } else {
-        run(0, x, v, f, m)
-    };
+    let (bad, moved) =
+        if crate::workers::threads() > 1 && x.len() >= crate::neighbour::PARALLEL_FROM {
+            use rayon::prelude::*;
+            // in the force loop's blocks, so that a thread updates the particles it summed
+            let size = crate::neighbour::PairBlocks::size_for(x.len());
+            x.par_chunks_mut(size)
+                .zip(v.par_chunks_mut(size))
+                .zip(f.par_chunks_mut(size))
+                .zip(m.par_chunks(size))
+                .enumerate()
+                .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
+                // rayon keeps the chunks' order in a reduction: the first non-finite one wins
+                .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
+        } else {
+            run(0, x, v, f, m)
+        };
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
 }
