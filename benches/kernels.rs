@@ -2,7 +2,7 @@
 //! Run with `cargo bench --bench kernels`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sinterdem::config::{Diffusion, Material};
+use sinterdem::config::Material;
 use sinterdem::contact::kelvin_voigt::KelvinVoigt;
 use sinterdem::contact::sintering::Sintering;
 use sinterdem::contact::{ContactLaw, ContactState, LawContext, PairGeometry};
@@ -10,23 +10,12 @@ use sinterdem::math::Vec3;
 use sinterdem::neighbour::{ContactList, VerletList};
 use std::hint::black_box;
 
+/// The NiAl material of the embedded pipeline (`pipelines/nial_hot_pressing.ron`).
 fn material() -> Material {
-    Material {
-        name: "NiAl".into(),
-        density: 5910.0,
-        contact_stiffness: 1.0e5,
-        damping_ratio: 0.1,
-        surface_energy: 1.57,
-        dihedral_angle: 129.0,
-        atomic_volume: 1.2e-29,
-        boundary_diffusion: Diffusion::Arrhenius {
-            value: 1.85e-20,
-            at: 1673.15,
-            activation_energy: 3.0e5,
-        },
-        sintering_onset: 1000.0,
-        min_neck_radius: 0.01,
-    }
+    sinterdem::config::default_pipeline(&[])
+        .expect("the embedded pipeline parses")
+        .pipeline
+        .material
 }
 
 fn geometries() -> Vec<PairGeometry> {

@@ -11,18 +11,16 @@ use sinterdem::contact::{ContactLaw, ContactState, LawContext, PairGeometry};
 use sinterdem::math::Vec3;
 use sinterdem::process::StepMode;
 
+/// The embedded pipeline's NiAl with a constant boundary diffusivity and a given neck bound.
 fn test_material(min_neck: f64, diffusion: f64) -> Material {
     Material {
         name: "t".into(),
-        density: 5910.0,
-        contact_stiffness: 1.0e5,
-        damping_ratio: 0.1,
-        surface_energy: 1.57,
-        dihedral_angle: 129.0,
-        atomic_volume: 1.2e-29,
         boundary_diffusion: Diffusion::Constant(diffusion),
-        sintering_onset: 1000.0,
         min_neck_radius: min_neck,
+        ..sinterdem::config::default_pipeline(&[])
+            .unwrap()
+            .pipeline
+            .material
     }
 }
 
