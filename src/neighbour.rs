@@ -500,6 +500,11 @@ pub struct VerletList {
     pub builds: u64,
     /// Force a rebuild at the next check (after particles were moved by hand).
     pub dirty: bool,
+    /// The product of the affine contractions since the last build (1 at a build; see
+    /// [`VerletList::contract`]).
+    pub contraction: f64,
+    /// The largest radius at the last build, m.
+    pub r_max: f64,
     /// The largest squared displacement from `reference` (m²), measured by the last
     /// integration; `None` when unknown (the check then measures it).
     #[serde(skip)]
@@ -532,6 +537,8 @@ impl VerletList {
             reference: Vec::new(),
             builds: 0,
             dirty: true,
+            contraction: 1.0,
+            r_max: 0.0,
             moved: None,
             cell_start: Vec::new(),
             cell_items: Vec::new(),
@@ -551,13 +558,38 @@ impl VerletList {
         if self.dirty || self.reference.len() != x.len() {
             return true;
         }
-        let limit = 0.25 * self.skin * self.skin;
+        let limit = self.allowed_displacement().powi(2);
         if let Some(moved) = self.moved {
             return moved > limit;
         }
         match periodic {
             Some(p) => moved_beyond(p, x, &self.reference, limit),
             None => moved_beyond(&FreeSpace, x, &self.reference, limit),
+        }
+    }
+
+    /// How far (m) every particle may move from its reference before a pair outside the list
+    /// could touch: half the skin, less what the affine contractions since the build took from
+    /// it. A pair left out was at least `c + skin` apart (c = r_i + r_j ≤ 2 r_max); contracted
+    /// by the factor F it is `F (c + skin)` apart in the moving frame, so it stays apart while
+    /// the particles moved less than `(F skin − (1 − F) 2 r_max) / 2` each (0: rebuild).
+    pub fn allowed_displacement(&self) -> f64 {
+        let f = self.contraction;
+        (0.5 * (f * self.skin - (1.0 - f) * 2.0 * self.r_max)).max(0.0)
+    }
+
+    /// The particles and the box were contracted affinely about the origin by `factor` (< 1,
+    /// every position multiplied by it): the references follow, so displacements stay measured
+    /// in the contracting frame, and the shrinking distances are charged to the skin
+    /// ([`VerletList::allowed_displacement`]) instead of forcing a rebuild every step.
+    pub fn contract(&mut self, factor: f64) {
+        for r in &mut self.reference {
+            *r *= factor;
+        }
+        self.contraction *= factor;
+        // |F x − F x₀| = F |x − x₀|: the last measured displacement scales too
+        if let Some(m) = &mut self.moved {
+            *m *= factor * factor;
         }
     }
 
@@ -575,6 +607,7 @@ impl VerletList {
         let n = x.len();
         self.builds += 1;
         self.dirty = false;
+        self.contraction = 1.0;
         self.moved = Some(0.0);
         self.reference.clear();
         self.reference.extend_from_slice(x);
@@ -590,6 +623,7 @@ impl VerletList {
             return;
         }
         let r_max = r.iter().cloned().fold(0.0, f64::max);
+        self.r_max = r_max;
         let reach = 2.0 * r_max + self.skin;
         // grid
         let (lo, ext) = match periodic {

@@ -72,3 +72,65 @@ fn contract_and_pour_fill_the_die() {
         );
     }
 }
+
+#[test]
+fn contracting_a_periodic_box_keeps_every_contact_in_the_list_without_a_rebuild_per_step() {
+    use sinterdem::container::Walls;
+    use sinterdem::neighbour::VerletList;
+    let text = format!(
+        "Pipeline(name: \"contract_box\", seed: 2, material: {}, \
+         powder: Powder(count: 300, radius: Uniform(min: 6.0e-6, max: 10.0e-6)), \
+         container: PeriodicBox(size: (1.4e-4, 1.4e-4, 1.4e-4)), \
+         integrator: Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1.0e12), \
+         phases: [Filling(method: Contract(target_density: 0.6)), Compaction(duration: 0.0)])",
+        material(0.3)
+    );
+    let mut sim = sim_from(&text);
+    sim.begin_phase(0);
+    let size = |sim: &Simulation| match sim.app.world().resource::<Walls>() {
+        Walls::Periodic(p) => p.size,
+        _ => unreachable!("a periodic box"),
+    };
+    let start = size(&sim);
+    let builds = |sim: &Simulation| sim.app.world().resource::<VerletList>().builds;
+    let (b0, mut steps, mut touching) = (builds(&sim), 0u64, 0usize);
+    // until the box stops shrinking (the target density reached)
+    let mut last = start.x * 2.0;
+    while size(&sim).x < last && steps < 200_000 {
+        last = size(&sim).x;
+        sim.advance(50);
+        steps += 50;
+        // every pair that touches now is a candidate of the list
+        let b = bodies(&sim);
+        let l = size(&sim);
+        let listed: std::collections::HashSet<(u32, u32)> =
+            contacts(&sim).pairs.iter().copied().collect();
+        for i in 0..b.x.len() {
+            for j in i + 1..b.x.len() {
+                let mut d = b.x[j] - b.x[i];
+                for k in 0..3 {
+                    d[k] -= l[k] * (d[k] / l[k]).round();
+                }
+                if d.norm() < b.r[i] + b.r[j] {
+                    touching += 1;
+                    assert!(
+                        listed.contains(&(i as u32, j as u32)),
+                        "pair ({i}, {j}) at step {steps}"
+                    );
+                }
+            }
+        }
+    }
+    let rebuilds = builds(&sim) - b0;
+    assert!(
+        size(&sim).x < 0.8 * start.x,
+        "the box contracted: {:?}",
+        size(&sim)
+    );
+    assert!(touching > 0, "contacts formed while contracting");
+    eprintln!("{rebuilds} rebuilds in {steps} steps, {touching} touching pairs checked");
+    assert!(
+        rebuilds * 10 < steps,
+        "{rebuilds} rebuilds in {steps} steps of contraction"
+    );
+}

@@ -116,7 +116,7 @@ pub fn contract_walls(
                 *x *= factor;
             }
             *p = PeriodicSpace::new(new);
-            verlet.dirty = true;
+            verlet.contract(factor);
             if new.x <= fill.target.x * (1.0 + 1e-12) {
                 fill.walls_done = true;
             }
