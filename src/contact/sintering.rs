@@ -112,8 +112,11 @@ impl ContactLaw for Sintering {
         let spring = if g.dt > 0.0 && eta.is_finite() {
             // exact Maxwell update for a constant approach rate over the step (eq. 15)
             let x = g.dt * k / eta;
-            let decay = (-x).exp();
-            spring_before * decay + eta * (du / g.dt) * (-(-x).exp_m1())
+            // one transcendental a contact: e^{−x} − 1 (exact for small x), and e^{−x} from
+            // it to within an ulp of 1
+            let em1 = (-x).exp_m1();
+            let decay = 1.0 + em1;
+            spring_before * decay + eta * (du / g.dt) * (-em1)
         } else {
             spring_before + k * du
         };
