@@ -248,11 +248,10 @@ pub fn stresses<S: Space>(
     }
     let mut die_force = 0.0;
     if let Some((g, law)) = die {
-        die_wall_contacts(g, law, bodies, mass_scaling, |i, wall, s, fv| {
+        die_wall_contacts(g, law, bodies, mass_scaling, |i, wall, s, fv, u| {
             let c = s * fv.transpose();
             particle[i] += c;
             branch_sum += c;
-            let u = 2.0 * (bodies.r[i] - s.norm());
             elastic += 0.5 * stiffness * u * u;
             if wall == crate::forces::WallKind::Die {
                 die_force += fv.norm();

@@ -605,8 +605,9 @@ pub struct DieGeometry {
     pub top_velocity: f64,
 }
 
-/// Visit every particle–wall contact of the die: `visit(i, wall, s, force_on_particle)`, where
-/// `s` is the vector from the centre to the contact point (for eq. 23). Wall contacts always use
+/// Visit every particle–wall contact of the die: `visit(i, wall, s, force_on_particle, u)`,
+/// where `s` is the vector from the centre to the contact point (for eq. 23) and `u` the
+/// overlap, m. Wall contacts always use
 /// the compaction law (SPEC §1) with the wall as a body of infinite mass.
 #[inline]
 pub fn die_wall_contacts(
@@ -614,7 +615,7 @@ pub fn die_wall_contacts(
     law: &KelvinVoigt,
     bodies: &SolverBodies,
     mass_scaling: f64,
-    mut visit: impl FnMut(usize, WallKind, Vec3, Vec3),
+    mut visit: impl FnMut(usize, WallKind, Vec3, Vec3, f64),
 ) {
     let k = law.stiffness;
     for i in 0..bodies.x.len() {
@@ -633,7 +634,7 @@ pub fn die_wall_contacts(
             };
             let u = rho + r - die.radius;
             let f = (k * u + c() * v.dot(&n)).max(0.0);
-            visit(i, WallKind::Die, n * (r - 0.5 * u), -n * f);
+            visit(i, WallKind::Die, n * (r - 0.5 * u), -n * f, u);
         }
         if x.z < r {
             let u = r - x.z;
@@ -643,6 +644,7 @@ pub fn die_wall_contacts(
                 WallKind::Bottom,
                 Vec3::new(0.0, 0.0, -(r - 0.5 * u)),
                 Vec3::new(0.0, 0.0, f),
+                u,
             );
         }
         if x.z + r > die.top {
@@ -653,6 +655,7 @@ pub fn die_wall_contacts(
                 WallKind::Top,
                 Vec3::new(0.0, 0.0, r - 0.5 * u),
                 Vec3::new(0.0, 0.0, -f),
+                u,
             );
         }
     }
@@ -684,11 +687,10 @@ pub fn die_wall_forces(
     mass_scaling: f64,
 ) -> WallTally {
     let mut t = WallTally::default();
-    die_wall_contacts(die, law, bodies, mass_scaling, |i, wall, s, fv| {
+    die_wall_contacts(die, law, bodies, mass_scaling, |i, wall, _, fv, u| {
         f[i] += fv;
         t.contacts += 1;
-        let r = bodies.r[i];
-        t.max_relative_overlap = t.max_relative_overlap.max((r - s.norm()) * 2.0 / r);
+        t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
         match wall {
             WallKind::Top => {
                 t.top_force -= fv.z;
