@@ -6,17 +6,21 @@ use common::*;
 use sinterdem::Simulation;
 use sinterdem::config::load_pipeline;
 
-#[test]
-fn contract_reaches_the_target_density_in_a_periodic_box() {
-    let text = format!(
+/// 300 spheres in a periodic box contracted to a solid fraction of 0.6.
+fn contract_box() -> Simulation {
+    sim_from(&format!(
         "Pipeline(name: \"contract_box\", seed: 2, material: {}, \
          powder: Powder(count: 300, radius: Uniform(min: 6.0e-6, max: 10.0e-6)), \
          container: PeriodicBox(size: (1.4e-4, 1.4e-4, 1.4e-4)), \
          integrator: Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1.0e12), \
          phases: [Filling(method: Contract(target_density: 0.6)), Compaction(duration: 0.0)])",
         material(0.3)
-    );
-    let mut sim = sim_from(&text);
+    ))
+}
+
+#[test]
+fn contract_reaches_the_target_density_in_a_periodic_box() {
+    let mut sim = contract_box();
     let summary = sim.run(&mut [], &mut ()).unwrap();
     let s = &summary.phases[0].last;
     assert!(
@@ -77,15 +81,7 @@ fn contract_and_pour_fill_the_die() {
 fn contracting_a_periodic_box_keeps_every_contact_in_the_list_without_a_rebuild_per_step() {
     use sinterdem::container::Walls;
     use sinterdem::neighbour::VerletList;
-    let text = format!(
-        "Pipeline(name: \"contract_box\", seed: 2, material: {}, \
-         powder: Powder(count: 300, radius: Uniform(min: 6.0e-6, max: 10.0e-6)), \
-         container: PeriodicBox(size: (1.4e-4, 1.4e-4, 1.4e-4)), \
-         integrator: Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1.0e12), \
-         phases: [Filling(method: Contract(target_density: 0.6)), Compaction(duration: 0.0)])",
-        material(0.3)
-    );
-    let mut sim = sim_from(&text);
+    let mut sim = contract_box();
     sim.begin_phase(0);
     let size = |sim: &Simulation| match sim.app.world().resource::<Walls>() {
         Walls::Periodic(p) => p.size,
