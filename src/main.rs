@@ -176,6 +176,18 @@ fn main() -> ExitCode {
     }
 }
 
+/// The kernel benchmark's timed steps: `steps` if given, else the first phase's steps after the
+/// 100 untimed ones.
+fn kernel_steps(loaded: &LoadedPipeline, steps: Option<u64>) -> Result<u64, Error> {
+    match steps {
+        Some(m) => Ok(m),
+        None => {
+            let sim = sinterdem::Simulation::new(loaded)?;
+            Ok(sim.plans[0].steps.saturating_sub(100).max(1))
+        }
+    }
+}
+
 fn command(cli: Cli) -> ExitCode {
     let command = cli.command.unwrap_or(Command::Run {
         file: None,
@@ -247,9 +259,7 @@ fn command(cli: Cli) -> ExitCode {
             let loaded = load(&file, &set)?;
             match vary {
                 None if !compare_threads.is_empty() => {
-                    let sim = sinterdem::Simulation::new(&loaded)?;
-                    let steps = steps.unwrap_or(sim.plans[0].steps.saturating_sub(100).max(1));
-                    drop(sim);
+                    let steps = kernel_steps(&loaded, steps)?;
                     let timings = sinterdem::bench::kernel_interleaved(
                         &loaded,
                         steps,
@@ -285,7 +295,7 @@ fn command(cli: Cli) -> ExitCode {
                             .map(|t| format!("{:.1}", t.stages[k]))
                             .collect();
                         println!(
-                            "  {:<15} {} ns (speed-up {:.2})",
+                            "  {:<15} {} ns (speed-up of the last count {:.2})",
                             set.name(),
                             ns.join(" / "),
                             timings[0].stages[k]
@@ -294,9 +304,7 @@ fn command(cli: Cli) -> ExitCode {
                     }
                 }
                 None => {
-                    let sim = sinterdem::Simulation::new(&loaded)?;
-                    let steps = steps.unwrap_or(sim.plans[0].steps.saturating_sub(100).max(1));
-                    drop(sim);
+                    let steps = kernel_steps(&loaded, steps)?;
                     let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
                     println!(
                         "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts ({} candidate pairs), {} Verlet rebuilds, peak memory {} bytes per particle",
