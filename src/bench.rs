@@ -13,6 +13,7 @@ use crate::config::{LoadedPipeline, parse_pipeline};
 use crate::error::Error;
 use crate::measure::Sample;
 use crate::sim::Simulation;
+use crate::step::StepSet;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -37,7 +38,8 @@ pub struct KernelTiming {
     /// Peak resident memory of the process per particle, bytes (Linux `VmHWM`), if known.
     pub bytes_per_particle: Option<f64>,
     /// Wall seconds of the timed steps spent in each stage of the step, in step order.
-    pub stages: Vec<(crate::step::StepSet, f64)>,
+    /// (In the order of [`StepSet::ALL`].)
+    pub stages: [f64; StepSet::COUNT],
 }
 
 impl KernelTiming {
@@ -45,12 +47,13 @@ impl KernelTiming {
     /// time in step order, then the time outside the step schedule ("between steps"); shares
     /// below 0.05 % left out.
     pub fn stage_shares(&self) -> String {
-        let staged: f64 = self.stages.iter().map(|s| s.1).sum();
+        let staged: f64 = self.stages.iter().sum();
         let between = (self.seconds - staged).max(0.0);
         let total = self.seconds.max(staged);
-        self.stages
+        StepSet::ALL
             .iter()
-            .map(|(set, t)| (set.name(), *t))
+            .zip(self.stages)
+            .map(|(set, t)| (set.name(), t))
             .chain([("between steps", between)])
             .filter(|s| s.1 >= 5e-4 * total)
             .map(|(name, t)| format!("{name} {:.1} %", 100.0 * t / total))
@@ -68,7 +71,7 @@ pub fn peak_memory() -> Option<u64> {
 
 /// Advance `steps` steps; returns their wall seconds and the seconds of each stage of the step
 /// (in the order of [`crate::step::StepSet::ALL`]).
-fn timed_advance(sim: &mut Simulation, steps: u64) -> (f64, [f64; 9]) {
+fn timed_advance(sim: &mut Simulation, steps: u64) -> (f64, [f64; StepSet::COUNT]) {
     crate::step::clock_stages(&mut sim.app);
     let t = Instant::now();
     sim.advance(steps);
@@ -88,11 +91,7 @@ pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTi
         .world()
         .resource::<crate::neighbour::VerletList>()
         .builds;
-    let (seconds, stage_seconds) = timed_advance(&mut sim, steps);
-    let stages = crate::step::StepSet::ALL
-        .into_iter()
-        .zip(stage_seconds)
-        .collect();
+    let (seconds, stages) = timed_advance(&mut sim, steps);
     let contacts = sim
         .app
         .world()
@@ -136,7 +135,7 @@ pub struct ThreadTiming {
     /// Nanoseconds per particle-step of its fastest burst.
     pub fastest_burst_ns: f64,
     /// Nanoseconds per particle-step in each stage of the step, over all its bursts.
-    pub stages: [f64; 9],
+    pub stages: [f64; StepSet::COUNT],
 }
 
 /// Time `steps` steps of the first phase (after `warm` untimed ones) once for each entry of
@@ -176,7 +175,7 @@ pub fn kernel_interleaved(
             seconds: 0.0,
             ns_per_particle_step: 0.0,
             fastest_burst_ns: f64::INFINITY,
-            stages: [0.0; 9],
+            stages: [0.0; StepSet::COUNT],
         })
         .collect();
     let mut done = 0;

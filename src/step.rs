@@ -56,8 +56,11 @@ pub enum StepSet {
 }
 
 impl StepSet {
+    /// How many sets a step has.
+    pub const COUNT: usize = 9;
+
     /// The sets in the order a step runs them.
-    pub const ALL: [StepSet; 9] = [
+    pub const ALL: [StepSet; StepSet::COUNT] = [
         StepSet::Prepare,
         StepSet::Neighbours,
         StepSet::ContactForces,
@@ -91,7 +94,7 @@ impl StepSet {
 #[derive(Resource, Debug, Clone, Default)]
 pub struct StageTimes {
     /// Seconds per set.
-    pub seconds: [f64; 9],
+    pub seconds: [f64; StepSet::COUNT],
     last: Option<std::time::Instant>,
 }
 
