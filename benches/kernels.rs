@@ -112,6 +112,7 @@ fn skipped_work(c: &mut Criterion) {
             dt: 3e-9,
             defer_cross: false,
             kernel,
+            history: true,
         };
         c.bench_function(
             &format!("pair loop (kelvin_voigt, {kernel:?}): 1751 particles"),

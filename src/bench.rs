@@ -136,6 +136,10 @@ pub struct ThreadTiming {
     pub fastest_burst_ns: f64,
     /// Nanoseconds per particle-step in each stage of the step, over all its bursts.
     pub stages: [f64; StepSet::COUNT],
+    /// The median over the rounds of the first count's burst time over this count's in the
+    /// same round: bursts next to each other see the same state of a shared machine, so this
+    /// holds still where the totals drift with the host's speed.
+    pub median_burst_speedup: f64,
 }
 
 /// Time `steps` steps of the first phase (after `warm` untimed ones) once for each entry of
@@ -176,14 +180,22 @@ pub fn kernel_interleaved(
             ns_per_particle_step: 0.0,
             fastest_burst_ns: f64::INFINITY,
             stages: [0.0; StepSet::COUNT],
+            median_burst_speedup: 1.0,
         })
         .collect();
+    // each count's burst times over the first count's, round by round
+    let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); threads.len()];
     let mut done = 0;
     while done < steps {
         let m = burst.min(steps - done);
-        for o in &mut out {
+        let mut first = 0.0;
+        for (k, o) in out.iter_mut().enumerate() {
             let _limit = crate::workers::limit_threads(o.threads);
             let (s, staged) = timed_advance(&mut sim, m);
+            if k == 0 {
+                first = s;
+            }
+            ratios[k].push(first / s.max(1e-12));
             o.seconds += s;
             o.fastest_burst_ns = o.fastest_burst_ns.min(s * 1e9 / (n * m as f64));
             for (a, b) in o.stages.iter_mut().zip(staged) {
@@ -193,7 +205,9 @@ pub fn kernel_interleaved(
         done += m;
     }
     let per = 1e9 / (n * steps.max(1) as f64);
-    for o in &mut out {
+    for (o, mut r) in out.iter_mut().zip(ratios) {
+        r.sort_by(f64::total_cmp);
+        o.median_burst_speedup = r[r.len() / 2];
         o.ns_per_particle_step = o.seconds * per;
         o.stages.iter_mut().for_each(|t| *t *= per);
     }

@@ -466,7 +466,37 @@ impl Simulation {
             .resource_mut::<NextState<ProcessPhase>>()
             .set(ProcessPhase::of(&ph));
         world.run_schedule(StateTransition);
+        self.set_history_policy(k);
         self.refresh_bodies();
+    }
+
+    /// Decide for the steps of phase `k` on (from the current temperature, as at the phase's
+    /// start or a resume within it) whether the force loop keeps the contacts' history
+    /// ([`crate::step::HistoryPolicy`]): it does if some remaining phase can use a law with
+    /// [`crate::contact::ContactLaw::HISTORY`] — its forced law, or the temperature rule at
+    /// the highest temperature of its (linear) profile — or if some contact already has a
+    /// permanent overlap or a bond.
+    fn set_history_policy(&mut self, k: usize) {
+        let world = self.app.world_mut();
+        let material = &self.pipeline.material;
+        let mut t = world.resource::<Process>().temperature;
+        let mut later = false;
+        for ph in &self.pipeline.phases[k.min(self.pipeline.phases.len())..] {
+            let spec = ph.spec();
+            let end = spec.and_then(|s| s.temperature).unwrap_or(t);
+            let law = spec
+                .and_then(|s| s.contact.as_deref())
+                .and_then(LawChoice::from_name)
+                .unwrap_or_else(|| LawChoice::for_temperature(material, t.max(end)));
+            later |= law.history();
+            t = end;
+        }
+        let kept = world
+            .resource::<ContactList>()
+            .state
+            .iter()
+            .any(|s| s.bonded || s.rest_overlap != 0.0);
+        world.resource_mut::<crate::step::HistoryPolicy>().commit = later || kept;
     }
 
     /// Copy into the solver view what was edited in the particles' components (the step's
@@ -989,6 +1019,7 @@ impl Simulation {
             .set(ck.state);
         world.run_schedule(StateTransition);
         self.summary = ck.summary;
+        self.set_history_policy(ck.cursor.phase);
         self.pending_cursor = Some(ck.cursor);
         self.refresh_bodies();
         Ok(())

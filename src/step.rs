@@ -162,6 +162,27 @@ pub struct SpecimenInfo {
     pub fields: (usize, usize),
 }
 
+/// Whether the force loop reads and commits the contacts' history ([`PairStep::history`]).
+///
+/// It is on unless [`crate::sim::Simulation`] turned it off for a phase (at the phase's
+/// start, and again when a run resumes in it): in a phase from which on no step can use a law
+/// with [`crate::contact::ContactLaw::HISTORY`] (by the phases' forced laws and temperature
+/// profiles) and in which no contact has a permanent overlap or a bond. The forces are then
+/// those of the default state, which is what the compaction law reads anyway, and the pair
+/// loop neither reads nor writes the 24 B of history a pair (a cold compaction, the kernel
+/// benchmark). A law with the flag always commits its history.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HistoryPolicy {
+    /// Read and commit the history.
+    pub commit: bool,
+}
+
+impl Default for HistoryPolicy {
+    fn default() -> Self {
+        HistoryPolicy { commit: true }
+    }
+}
+
 /// Whether the step evaluates (for a record) rather than advances.
 pub fn evaluating(p: Res<Process>) -> bool {
     p.mode == StepMode::Evaluate
@@ -196,6 +217,7 @@ impl Plugin for StepPlugin {
             app.configure_sets(PhysicsStep, pair[1].after(pair[0]));
         }
         app.init_resource::<StepTally>()
+            .init_resource::<HistoryPolicy>()
             .init_resource::<ComponentsStale>()
             .init_resource::<Sample>()
             .init_resource::<SolverBodies>()
@@ -337,6 +359,7 @@ struct PairPass<'a> {
     mass_scaling: f64,
     dt: f64,
     commit: bool,
+    history: bool,
 }
 
 impl LawVisitor for PairPass<'_> {
@@ -350,6 +373,7 @@ impl LawVisitor for PairPass<'_> {
             mass_scaling: s,
             dt,
             commit,
+            history,
         } = self;
         let step = PairStep {
             mass_scaling: s,
@@ -357,6 +381,7 @@ impl LawVisitor for PairPass<'_> {
             // advancing steps leave the pairs across blocks to the integration pass
             defer_cross: commit,
             kernel: PairKernel::detect(),
+            history: history || L::HISTORY,
         };
         match (walls, commit) {
             (Walls::Periodic(p), true) => {
@@ -382,6 +407,7 @@ fn contact_forces(
     process: Res<Process>,
     material: Res<MaterialRes>,
     walls: Res<Walls>,
+    history: Res<HistoryPolicy>,
 ) {
     // the force loop replaces every force (each block zeroes its own, in parallel)
     let mut f = std::mem::take(&mut bodies.f);
@@ -397,6 +423,7 @@ fn contact_forces(
         mass_scaling: process.mass_scaling,
         dt: process.dt,
         commit: process.is_advancing(),
+        history: history.commit,
     };
     tally.pairs = process.law.visit(&ctx, pass);
     bodies.f = f;

@@ -206,7 +206,7 @@ fn bench_prints_time_by_stage_and_compares_thread_counts() {
     assert!(
         lines.len() >= 3
             && lines[0].contains("1 thread:")
-            && lines[0].ends_with("speed-up 1.00")
+            && lines[0].contains("speed-up 1.00 (median of the rounds' bursts: 1.00)")
             && lines[1].contains("2 threads:"),
         "{out}"
     );

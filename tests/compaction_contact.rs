@@ -45,6 +45,9 @@ fn collide(zeta: f64) -> (f64, f64, f64, f64) {
     let steps = (2.0 * t_expected / dt) as u64;
     for _ in 0..steps {
         sim.step(StepMode::Advance);
+        // the pair forces are kept by evaluations (an advancing step's are read by nothing):
+        // the force at the state this step reached, which the next step applies
+        sim.step(StepMode::Evaluate);
         let f = contacts(&sim).force.first().copied().unwrap_or(0.0);
         if f > 0.0 {
             in_contact += 1;
@@ -99,6 +102,7 @@ fn separating_spheres_feel_no_attraction() {
     let mut last_speed = 0.0;
     for _ in 0..200 {
         sim.step(StepMode::Advance);
+        sim.step(StepMode::Evaluate);
         let f = contacts(&sim).force.first().copied().unwrap_or(0.0);
         assert!(f >= 0.0, "attractive force {f}");
         let speed = (bodies(&sim).v[1] - bodies(&sim).v[0]).x;

@@ -55,6 +55,7 @@ fn run<L: ContactLaw, S: Space, const COMMIT: bool>(
     space: &S,
     n: usize,
     kernel: PairKernel,
+    history: bool,
 ) -> (Vec<Vec3>, ContactList, PairTally) {
     let (bodies, mut list, _) = packing(n);
     let mut f = vec![Vec3::zeros(); bodies.x.len()];
@@ -63,6 +64,7 @@ fn run<L: ContactLaw, S: Space, const COMMIT: bool>(
         dt: 1e-6,
         defer_cross: false,
         kernel,
+        history,
     };
     let tally = pair_forces::<L, S, COMMIT>(law, space, &bodies, &mut f, &mut list, &step);
     (f, list, tally)
@@ -74,13 +76,28 @@ fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
         .collect()
 }
 
-fn agree<L: ContactLaw, S: Space, const COMMIT: bool>(law: &L, space: &S, n: usize, what: &str) {
+/// Both kernels on the same packing; `history: false` runs them without the contacts' history
+/// (every contact seen in the default state, nothing written to it).
+fn agree<L: ContactLaw, S: Space, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    n: usize,
+    what: &str,
+    history: bool,
+) {
     let vector = PairKernel::detect();
     if vector == PairKernel::Scalar {
         eprintln!("{what}: this machine has no vector kernel; only the scalar one runs");
     }
-    let (fa, la, ta) = run::<L, S, COMMIT>(law, space, n, PairKernel::Scalar);
-    let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, n, vector);
+    let (fa, la, ta) = run::<L, S, COMMIT>(law, space, n, PairKernel::Scalar, history);
+    let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, n, vector, history);
+    if !history {
+        let before = packing(n).1.state;
+        assert!(
+            la.state == before && lb.state == before,
+            "{what}: the history is left as it was"
+        );
+    }
     assert!(
         ta.contacts > 1000,
         "{what}: a dense packing ({} contacts)",
@@ -133,12 +150,28 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
     let (kv, sint) = laws(1673.15);
     let periodic = |n| PeriodicSpace::new(Vec3::repeat(packing(n).2));
     let p1751 = periodic(1751);
-    agree::<_, _, true>(&kv, &p1751, 1751, "compaction, periodic, committing");
-    agree::<_, _, false>(&kv, &p1751, 1751, "compaction, periodic, evaluating");
-    agree::<_, _, true>(&kv, &FreeSpace, 1751, "compaction, free space, committing");
-    agree::<_, _, true>(&sint, &p1751, 1751, "sintering, periodic, committing");
-    agree::<_, _, false>(&sint, &FreeSpace, 1751, "sintering, free space, evaluating");
+    agree::<_, _, true>(&kv, &p1751, 1751, "compaction, periodic, committing", true);
+    agree::<_, _, false>(&kv, &p1751, 1751, "compaction, periodic, evaluating", true);
+    agree::<_, _, true>(
+        &kv,
+        &FreeSpace,
+        1751,
+        "compaction, free space, committing",
+        true,
+    );
+    agree::<_, _, true>(&sint, &p1751, 1751, "sintering, periodic, committing", true);
+    agree::<_, _, false>(
+        &sint,
+        &FreeSpace,
+        1751,
+        "sintering, free space, evaluating",
+        true,
+    );
     let p10000 = periodic(10000);
-    agree::<_, _, true>(&kv, &p10000, 10000, "compaction, blocks, committing");
-    agree::<_, _, true>(&sint, &p10000, 10000, "sintering, blocks, committing");
+    agree::<_, _, true>(&kv, &p10000, 10000, "compaction, blocks, committing", true);
+    agree::<_, _, true>(&sint, &p10000, 10000, "sintering, blocks, committing", true);
+    let what = "compaction, blocks, committing without history";
+    agree::<_, _, true>(&kv, &p10000, 10000, what, false);
+    let what = "compaction, periodic, evaluating without history";
+    agree::<_, _, false>(&kv, &p1751, 1751, what, false);
 }

@@ -44,6 +44,9 @@ impl KelvinVoigt {
 impl ContactLaw for KelvinVoigt {
     const NAME: &'static str = "kelvin_voigt";
     const BRANCHLESS: bool = true;
+    // the force reads the permanent overlap and the bond, which only sintering creates; the
+    // committed overlap and contact flag are for a law that follows
+    const HISTORY: bool = false;
 
     fn new(ctx: &LawContext) -> Self {
         KelvinVoigt::with(ctx.material.contact_stiffness, ctx.material.damping_ratio)

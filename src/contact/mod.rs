@@ -89,6 +89,13 @@ pub trait ContactLaw: Sync + Send + Sized {
     /// any geometry: the force loop then evaluates it for every candidate pair, touching or
     /// not, and keeps the result only for those touching (no data-dependent branch per pair).
     const BRANCHLESS: bool = false;
+    /// The law's force depends on what earlier steps committed to the history
+    /// (`prev_overlap`, `touching`), or its steps leave a history that changes later forces (a
+    /// permanent overlap, a bond). A law without it (the compaction law, which reads only the
+    /// permanent overlap and bond that sintering leaves) runs, in a phase after which no step
+    /// can use a law with it and in which no contact has a permanent overlap or bond, without
+    /// reading or writing the contacts' history (see [`crate::step::HistoryPolicy`]).
+    const HISTORY: bool = true;
     /// The law's parameters for this step.
     fn new(ctx: &LawContext) -> Self;
     /// The law as a [`SpringDashpot`], if it is one: the force loop's vector kernel then
@@ -138,6 +145,10 @@ macro_rules! contact_laws {
             /// The law's registered name.
             pub fn name(self) -> &'static str {
                 match self { $(LawChoice::$variant => <$ty as ContactLaw>::NAME),* }
+            }
+            /// The law's [`ContactLaw::HISTORY`].
+            pub fn history(self) -> bool {
+                match self { $(LawChoice::$variant => <$ty as ContactLaw>::HISTORY),* }
             }
             /// Build the selected law for this step and hand it to `visitor`.
             pub fn visit<V: LawVisitor>(self, ctx: &LawContext, visitor: V) -> V::Output {

@@ -151,11 +151,13 @@ pub(super) struct Quad<'a> {
 
 /// Forces of four pairs under a [`SpringDashpot`] law, the law's arithmetic of
 /// `KelvinVoigt::normal_force` lane by lane: `F = k (u − u₀)` for a bond, else
-/// `max(k (u − u₀) + (c₀ (√m* √S)) u̇, 0)`; zero for a pair apart. Writes each pair's force, its
-/// committed history (`COMMIT`: `prev_overlap = u`, `touching`; the default state when apart)
-/// and the force vectors on j into `fv` (component k of lane l in `fv[k][l]`); returns the
-/// number of touching pairs and, when evaluating, each lane's overlap over the smaller radius
-/// (0 when apart).
+/// `max(k (u − u₀) + (c₀ (√m* √S)) u̇, 0)`; zero for a pair apart. Writes, when evaluating,
+/// each pair's force (a committing step's pair forces are read by nothing); when committing
+/// with `history`, each pair's history (`prev_overlap = u`, `touching`; the default state
+/// when apart; without `history` the state is neither read nor written); and the force
+/// vectors on j into `fv` (component k of lane l in `fv[k][l]`). Returns the number of
+/// touching pairs and, when evaluating, each lane's overlap over the smaller radius (0 when
+/// apart).
 ///
 /// # Safety
 /// As [`geometry4`]; every slice of `q` holds at least four pairs.
@@ -168,6 +170,7 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     r: &[f64],
     periodic: Option<(Vec3, Vec3)>,
     sqrt_s: f64,
+    history: bool,
     q: Quad,
     fv: &mut [[f64; 4]; 3],
 ) -> (u32, [f64; 4]) {
@@ -176,18 +179,25 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     unsafe {
         let g = geometry4(x, v, r, q.pairs, periodic);
         let s = q.state;
-        let rest = _mm256_setr_pd(
-            s[0].rest_overlap,
-            s[1].rest_overlap,
-            s[2].rest_overlap,
-            s[3].rest_overlap,
-        );
-        let bonded = _mm256_castsi256_pd(_mm256_setr_epi64x(
-            -(s[0].bonded as i64),
-            -(s[1].bonded as i64),
-            -(s[2].bonded as i64),
-            -(s[3].bonded as i64),
-        ));
+        // without the history every contact is in the default state: no permanent overlap,
+        // no bond
+        let (rest, bonded) = if history {
+            let rest = _mm256_setr_pd(
+                s[0].rest_overlap,
+                s[1].rest_overlap,
+                s[2].rest_overlap,
+                s[3].rest_overlap,
+            );
+            let bonded = _mm256_castsi256_pd(_mm256_setr_epi64x(
+                -(s[0].bonded as i64),
+                -(s[1].bonded as i64),
+                -(s[2].bonded as i64),
+                -(s[3].bonded as i64),
+            ));
+            (rest, bonded)
+        } else {
+            (_mm256_setzero_pd(), _mm256_setzero_pd())
+        };
         let elastic = _mm256_mul_pd(
             _mm256_set1_pd(law.stiffness),
             _mm256_sub_pd(g.overlap, rest),
@@ -200,14 +210,16 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
             _mm256_setzero_pd(),
         );
         let fn_ = _mm256_and_pd(_mm256_blendv_pd(viscous, elastic, bonded), g.within);
-        _mm256_storeu_pd(q.force.as_mut_ptr(), fn_);
+        if !COMMIT {
+            _mm256_storeu_pd(q.force.as_mut_ptr(), fn_);
+        }
         for (out, nk) in fv.iter_mut().zip(g.n) {
             let nk = _mm256_and_pd(nk, g.within);
             _mm256_storeu_pd(out.as_mut_ptr(), _mm256_mul_pd(nk, fn_));
         }
         let bits = _mm256_movemask_pd(g.within) as u32;
         let mut ratio = [0.0; 4];
-        if COMMIT {
+        if COMMIT && history {
             let mut prev = [0.0; 4];
             let mut kept = [0.0; 4];
             _mm256_storeu_pd(prev.as_mut_ptr(), _mm256_and_pd(g.overlap, g.within));
@@ -221,7 +233,8 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
                     touching: within,
                 };
             }
-        } else {
+        }
+        if !COMMIT {
             let ov = _mm256_div_pd(g.overlap, _mm256_min_pd(g.ri, g.rj));
             _mm256_storeu_pd(ratio.as_mut_ptr(), _mm256_and_pd(ov, g.within));
         }

@@ -98,6 +98,11 @@ pub struct PairStep {
     /// Implementation of the geometry (one this machine cannot run falls back to
     /// [`PairKernel::Scalar`]).
     pub kernel: PairKernel,
+    /// Read and commit the contacts' history. Without it the law sees every contact in the
+    /// default state and nothing is written to `ContactList::state`: for a law without
+    /// [`ContactLaw::HISTORY`] when no contact has a permanent overlap or bond, the same forces
+    /// (see [`crate::step::HistoryPolicy`]).
+    pub history: bool,
 }
 
 /// Geometry of [`LANES`] consecutive candidate pairs, one array per quantity: the unit normal
@@ -176,6 +181,7 @@ struct PairInput<'a, L, S> {
     sqrt_s: f64,
     dt: f64,
     kernel: PairKernel,
+    history: bool,
 }
 
 /// The slices of a run of consecutive blocks `first..first + count`.
@@ -260,19 +266,22 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         sqrt_reduced_mass: root_m * inp.sqrt_s,
         dt: inp.dt,
     };
+    let history = inp.history;
     if L::BRANCHLESS {
         // the law on every lane, the result kept by a select
-        let mut after = *s;
+        let mut after = if history { *s } else { ContactState::default() };
         let fn_ = masked(inp.law.normal_force::<COMMIT>(&geom, &mut after), mask);
-        *force = fn_;
-        if COMMIT {
+        if !COMMIT {
+            *force = fn_;
+        }
+        if COMMIT && history {
             // apart: the history is lost — the default state, which is the only state with
             // `touching` false (so this is what the branching path below leaves too)
             s.prev_overlap = masked(after.prev_overlap, mask);
             s.rest_overlap = masked(after.rest_overlap, mask);
             s.bonded = within & after.bonded;
             s.touching = within & after.touching;
-        } else {
+        } else if !COMMIT {
             let ov = masked(geom.overlap / geom.r_min, mask);
             t.max_relative_overlap = t.max_relative_overlap.max(ov);
         }
@@ -284,8 +293,15 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         );
     }
     if within {
-        let fn_ = inp.law.normal_force::<COMMIT>(&geom, s);
-        *force = fn_;
+        let fn_ = if history {
+            inp.law.normal_force::<COMMIT>(&geom, s)
+        } else {
+            inp.law
+                .normal_force::<COMMIT>(&geom, &mut ContactState::default())
+        };
+        if !COMMIT {
+            *force = fn_;
+        }
         if !COMMIT {
             t.max_relative_overlap = t.max_relative_overlap.max(geom.overlap / geom.r_min);
         }
@@ -293,10 +309,12 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         Vec3::new(g.n[0][l], g.n[1][l], g.n[2][l]) * fn_
     } else {
         // apart: no force, and a neck or history is lost
-        if COMMIT && s.touching {
+        if COMMIT && history && s.touching {
             *s = ContactState::default();
         }
-        *force = 0.0;
+        if !COMMIT {
+            *force = 0.0;
+        }
         Vec3::zeros()
     }
 }
@@ -350,7 +368,15 @@ fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool
                 // n, and each slice holds the four pairs from `done`
                 let (touching, ratio) = unsafe {
                     avx2::spring_dashpot::<COMMIT>(
-                        &law, inp.x, inp.v, inp.r, periodic, inp.sqrt_s, q, &mut fv,
+                        &law,
+                        inp.x,
+                        inp.v,
+                        inp.r,
+                        periodic,
+                        inp.sqrt_s,
+                        inp.history,
+                        q,
+                        &mut fv,
                     )
                 };
                 t.contacts += touching as usize;
@@ -440,7 +466,23 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
         let base = run.first * size;
         return block_pass::<L, S, COMMIT>(inp, base, (base + size).min(n), run);
     }
-    let half = run.count / 2;
+    // the halves as even in pairs as whole blocks allow (the first block of a periodic box holds
+    // the pairs across the box's wrap as well), at least one block each
+    let (p0, p1) = (
+        blocks.pair_start[run.first],
+        blocks.pair_start[run.first + run.count],
+    );
+    let target = p0 + (p1 - p0) / 2;
+    let ends = &blocks.pair_start[run.first + 1..run.first + run.count];
+    // after k blocks the first half ends at or before the target, after k + 1 beyond it
+    let k = ends.partition_point(|&e| e <= target);
+    let half = if k == 0 {
+        1
+    } else if k == ends.len() || target - ends[k - 1] <= ends[k] - target {
+        k
+    } else {
+        k + 1
+    };
     let mid = run.first + half;
     let p0 = blocks.pair_start[run.first] as usize;
     let (pm, c0, cm) = (
@@ -531,6 +573,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         r: &bodies.r,
         sqrt_s: step.mass_scaling.sqrt(),
         dt: step.dt,
+        history: step.history,
         // the vector kernel's gathers take i32 element offsets 3i + 2; a kernel is used only on
         // a machine that has its instructions (`block_pass` relies on it)
         kernel: if n < (i32::MAX / 3) as usize && step.kernel.runs_here() {
