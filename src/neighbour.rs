@@ -999,7 +999,7 @@ impl PairBlocks {
         if n < Self::SEVERAL_FROM {
             n.max(1)
         } else {
-            n.div_ceil(16).max(512)
+            n.div_ceil(16).max(1024)
         }
     }
 }
