@@ -927,9 +927,12 @@ impl ContactList {
         bl.slot_place.resize(slots, 0);
         bl.cursor.clear();
         bl.cursor.extend_from_slice(&bl.col_start[..n]);
+        bl.owner.clear();
+        bl.owner.resize(slots, 0);
         for (slot, j) in (0..count).flat_map(cross_of).enumerate() {
             let c = &mut bl.cursor[j];
             bl.slot_place[slot] = *c;
+            bl.owner[*c as usize] = j as u32;
             *c += 1;
         }
         bl.cross_force.clear();
@@ -961,6 +964,8 @@ pub struct PairBlocks {
     pub slot_place: Vec<u32>,
     /// Force on j of each cross pair, N, by place (scratch of the force loop).
     pub cross_force: Vec<Vec3>,
+    /// The particle of each place (the j of its cross pair).
+    pub owner: Vec<u32>,
     /// The force loop left the cross pairs' forces to be added (see [`PairBlocks::add_pending`]).
     pub pending: bool,
     cursor: Vec<u32>,
@@ -971,12 +976,14 @@ impl PairBlocks {
     /// pairs in slot order.
     #[inline]
     pub fn add_cross(&self, first: usize, f: &mut [Vec3]) {
-        for (q, fp) in f.iter_mut().enumerate() {
-            let p = first + q;
-            let places = self.col_start[p] as usize..self.col_start[p + 1] as usize;
-            for c in &self.cross_force[places] {
-                *fp += *c;
-            }
+        // one flat pass over the particles' places: each particle's in place order, as a loop
+        // per particle would add them, without a loop exit that depends on its count
+        let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
+        for (&p, c) in self.owner[places.clone()]
+            .iter()
+            .zip(&self.cross_force[places])
+        {
+            f[p as usize - first] += *c;
         }
     }
 
