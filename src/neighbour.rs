@@ -124,6 +124,10 @@ pub struct ContactList {
     pub sqrt_reduced_mass: Vec<f64>,
     /// Number of particles the pairs were built for (every index is below it).
     pub built_for: usize,
+    /// The force loop neither reads nor writes `state` (`crate::step::HistoryPolicy`): a
+    /// rebuild then gives every pair the default state instead of carrying the old ones over.
+    #[serde(skip)]
+    pub history_off: bool,
     // scratch for rebuilds, kept to avoid re-allocation
     #[serde(skip)]
     new_pairs: Vec<(u32, u32)>,
@@ -817,9 +821,11 @@ impl VerletList {
         reuse(&mut contacts.sqrt_reduced_mass, total, 0.0);
         let (old_rows, old_pairs, old_state) =
             (&contacts.row_start, &contacts.pairs, &contacts.state);
+        let carry = !contacts.history_off;
         // row by row, in parallel chunks of rows: sort the row by j (the force loop's summation
         // order does not depend on the scan), carry the history of surviving pairs over (rows
-        // are a few pairs long) and store √(m_i m_j / (m_i + m_j))
+        // are a few pairs long; not when the force loop runs without it) and store
+        // √(m_i m_j / (m_i + m_j))
         let finish = |range: std::ops::Range<usize>, rp: RowPart| {
             let base = rows[range.start] as usize;
             for p in range {
@@ -829,7 +835,7 @@ impl VerletList {
                     // one row: i is the same, j decides
                     row.sort_unstable_by_key(|q| q.1);
                 }
-                let (old, first) = if p < old_n {
+                let (old, first) = if carry && p < old_n {
                     let first = old_rows[p] as usize;
                     (&old_pairs[first..old_rows[p + 1] as usize], first)
                 } else {

@@ -335,7 +335,9 @@ fn update_neighbours(
     mut verlet: ResMut<VerletList>,
     mut contacts: ResMut<ContactList>,
     walls: Res<Walls>,
+    history: Res<HistoryPolicy>,
 ) {
+    contacts.history_off = !history.commit;
     let periodic = match &*walls {
         Walls::Periodic(p) => Some(p),
         _ => None,
