@@ -1,6 +1,6 @@
-//! The pair loop's vector kernel (AVX2, chosen at run time) gives bitwise the results of the
-//! scalar one: forces, each pair's force, the contacts' history and the tallies, for both
-//! laws, in a periodic box and in free space, committing and evaluating.
+//! The pair loop's vector kernels (AVX2 and AVX-512, chosen at run time) give bitwise the
+//! results of the scalar one: forces, each pair's force, the contacts' history and the
+//! tallies, for both laws, in a periodic box and in free space, committing and evaluating.
 
 mod common;
 
@@ -85,10 +85,37 @@ fn agree<L: ContactLaw, S: Space, const COMMIT: bool>(
     what: &str,
     history: bool,
 ) {
-    let vector = PairKernel::detect();
-    if vector == PairKernel::Scalar {
+    let vectors: Vec<PairKernel> = [PairKernel::Avx2, PairKernel::Avx512]
+        .into_iter()
+        .filter(|k| k.runs_here())
+        .collect();
+    let kernels = if vectors.is_empty() {
         eprintln!("{what}: this machine has no vector kernel; only the scalar one runs");
+        vec![PairKernel::Scalar]
+    } else {
+        vectors
+    };
+    for vector in kernels {
+        agree_with::<L, S, COMMIT>(
+            law,
+            space,
+            n,
+            &format!("{what}, {vector:?}"),
+            history,
+            vector,
+        );
     }
+}
+
+/// [`agree`] for one vector kernel.
+fn agree_with<L: ContactLaw, S: Space, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    n: usize,
+    what: &str,
+    history: bool,
+    vector: PairKernel,
+) {
     let (fa, la, ta) = run::<L, S, COMMIT>(law, space, n, PairKernel::Scalar, history);
     let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, n, vector, history);
     if !history {

@@ -9,6 +9,8 @@ use crate::neighbour::{ContactList, PairBlocks};
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 
 /// Structure-of-arrays view of the particles that the solver advances (Avian's "solver
 /// bodies"): filled from the ECS components, written back to them at observation points (see
@@ -61,12 +63,16 @@ pub enum PairKernel {
     Scalar,
     /// Four pairs at a time with AVX2 gathers, square roots and divisions (x86-64).
     Avx2,
+    /// A spring–dashpot law eight pairs at a time with AVX-512F, the rest as `Avx2` (x86-64).
+    Avx512,
 }
 
 impl PairKernel {
     /// The fastest kernel this machine runs.
     pub fn detect() -> Self {
-        if PairKernel::Avx2.runs_here() {
+        if PairKernel::Avx512.runs_here() {
+            PairKernel::Avx512
+        } else if PairKernel::Avx2.runs_here() {
             PairKernel::Avx2
         } else {
             PairKernel::Scalar
@@ -80,8 +86,13 @@ impl PairKernel {
             PairKernel::Scalar => true,
             #[cfg(target_arch = "x86_64")]
             PairKernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            PairKernel::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("avx512f")
+            }
             #[cfg(not(target_arch = "x86_64"))]
-            PairKernel::Avx2 => false,
+            PairKernel::Avx2 | PairKernel::Avx512 => false,
         }
     }
 }
@@ -321,9 +332,16 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
 
 /// The pairs of one block, in pair order, into a [`BlockSink`]. With `VECTOR` the geometry of
 /// each group of [`LANES`] pairs comes from the AVX2 kernel (the caller checked that the
-/// machine has it), the last pairs' from the scalar one.
+/// machine has it), the last pairs' from the scalar one; with `WIDE` too, a spring–dashpot
+/// law's groups of eight come first from the AVX-512 kernel.
 #[inline(always)]
-fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool>(
+fn block_pass_in<
+    L: ContactLaw,
+    S: Space,
+    const COMMIT: bool,
+    const VECTOR: bool,
+    const WIDE: bool,
+>(
     inp: &PairInput<L, S>,
     base: usize,
     end: usize,
@@ -356,6 +374,42 @@ fn block_pass_in<L: ContactLaw, S: Space, const COMMIT: bool, const VECTOR: bool
     if VECTOR {
         let periodic = inp.space.periodic_box();
         if let Some(law) = inp.law.spring_dashpot() {
+            if WIDE {
+                const WIDTH: usize = avx512::LANES;
+                let mut fv = [[0.0; WIDTH]; 3];
+                while done + WIDTH <= n {
+                    let q = avx2::Quad {
+                        pairs: &pairs[done..],
+                        state: &mut state[done..],
+                        root_m: &sqrt_reduced_mass[done..],
+                        force: &mut force[done..],
+                    };
+                    // SAFETY: the caller checked AVX-512F and AVX2 and that 3n fits an i32;
+                    // indices are below n, and each slice holds the eight pairs from `done`
+                    let (touching, ratio) = unsafe {
+                        avx512::spring_dashpot::<COMMIT>(
+                            &law,
+                            inp.x,
+                            inp.v,
+                            inp.r,
+                            periodic,
+                            inp.sqrt_s,
+                            inp.history,
+                            q,
+                            &mut fv,
+                        )
+                    };
+                    t.contacts += touching as usize;
+                    for l in 0..WIDTH {
+                        if !COMMIT {
+                            t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
+                        }
+                        let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
+                        sink.add(i, j, Vec3::new(fv[0][l], fv[1][l], fv[2][l]));
+                    }
+                    done += WIDTH;
+                }
+            }
             let mut fv = [[0.0; LANES]; 3];
             while done + LANES <= n {
                 let q = avx2::Quad {
@@ -434,7 +488,19 @@ fn block_pass_avx2<L: ContactLaw, S: Space, const COMMIT: bool>(
     end: usize,
     run: BlockRun,
 ) -> PairTally {
-    block_pass_in::<L, S, COMMIT, true>(inp, base, end, run)
+    block_pass_in::<L, S, COMMIT, true, false>(inp, base, end, run)
+}
+
+/// [`block_pass_in`] with the AVX-512 and AVX2 kernels, compiled for both.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f")]
+fn block_pass_avx512<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    base: usize,
+    end: usize,
+    run: BlockRun,
+) -> PairTally {
+    block_pass_in::<L, S, COMMIT, true, true>(inp, base, end, run)
 }
 
 /// One block's pass with the kernel of `inp`.
@@ -445,11 +511,18 @@ fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
     run: BlockRun,
 ) -> PairTally {
     #[cfg(target_arch = "x86_64")]
-    if inp.kernel == PairKernel::Avx2 {
-        // SAFETY: `pair_forces` keeps Avx2 only on a machine that has it (`runs_here`)
-        return unsafe { block_pass_avx2::<L, S, COMMIT>(inp, base, end, run) };
+    match inp.kernel {
+        // SAFETY: `pair_forces` keeps a vector kernel only on a machine that has its
+        // instructions (`runs_here`)
+        PairKernel::Avx512 => {
+            return unsafe { block_pass_avx512::<L, S, COMMIT>(inp, base, end, run) };
+        }
+        PairKernel::Avx2 => {
+            return unsafe { block_pass_avx2::<L, S, COMMIT>(inp, base, end, run) };
+        }
+        PairKernel::Scalar => {}
     }
-    block_pass_in::<L, S, COMMIT, false>(inp, base, end, run)
+    block_pass_in::<L, S, COMMIT, false, false>(inp, base, end, run)
 }
 
 /// Run the blocks of `run`, halving it into two `rayon::join` tasks while `parallel`.
