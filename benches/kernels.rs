@@ -106,7 +106,8 @@ fn skipped_work(c: &mut Criterion) {
     });
     let space = PeriodicSpace::new(l);
     let mut f = vec![Vec3::zeros(); bodies.x.len()];
-    for kernel in [PairKernel::Scalar, PairKernel::detect()] {
+    let kernels = [PairKernel::Scalar, PairKernel::Avx2, PairKernel::Avx512];
+    for kernel in kernels.into_iter().filter(|k| k.runs_here()) {
         let step = PairStep {
             mass_scaling: 1.0,
             dt: 3e-9,
