@@ -374,75 +374,49 @@ fn block_pass_in<
     if VECTOR {
         let periodic = inp.space.periodic_box();
         if let Some(law) = inp.law.spring_dashpot() {
-            if WIDE {
-                const WIDTH: usize = avx512::LANES;
-                let mut fv = [[0.0; WIDTH]; 3];
-                while done + WIDTH <= n {
-                    let q = avx2::Quad {
-                        pairs: &pairs[done..],
-                        state: &mut state[done..],
-                        root_m: &sqrt_reduced_mass[done..],
-                        force: &mut force[done..],
-                    };
-                    // SAFETY: the caller checked AVX-512F and AVX2 and that 3n fits an i32;
-                    // indices are below n, and each slice holds the eight pairs from `done`
-                    let (touching, ratio) = unsafe {
-                        avx512::spring_dashpot::<COMMIT>(
-                            &law,
-                            inp.x,
-                            inp.v,
-                            inp.r,
-                            periodic,
-                            inp.sqrt_s,
-                            inp.history,
-                            q,
-                            &mut fv,
-                        )
-                    };
-                    t.contacts += touching as usize;
-                    for l in 0..WIDTH {
-                        if !COMMIT {
-                            t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
+            // groups of `$width` pairs through `$kernel` (a `spring_dashpot` of the same width)
+            macro_rules! groups {
+                ($width:expr, $kernel:path) => {
+                    let mut fv = [[0.0; $width]; 3];
+                    while done + $width <= n {
+                        let q = avx2::Quad {
+                            pairs: &pairs[done..],
+                            state: &mut state[done..],
+                            root_m: &sqrt_reduced_mass[done..],
+                            force: &mut force[done..],
+                        };
+                        // SAFETY: the caller checked the kernel's instructions and that 3n
+                        // fits an i32; indices are below n, and each slice holds the group's
+                        // pairs from `done`
+                        let (touching, ratio) = unsafe {
+                            $kernel(
+                                &law,
+                                inp.x,
+                                inp.v,
+                                inp.r,
+                                periodic,
+                                inp.sqrt_s,
+                                inp.history,
+                                q,
+                                &mut fv,
+                            )
+                        };
+                        t.contacts += touching as usize;
+                        for l in 0..$width {
+                            if !COMMIT {
+                                t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
+                            }
+                            let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
+                            sink.add(i, j, Vec3::new(fv[0][l], fv[1][l], fv[2][l]));
                         }
-                        let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
-                        sink.add(i, j, Vec3::new(fv[0][l], fv[1][l], fv[2][l]));
+                        done += $width;
                     }
-                    done += WIDTH;
-                }
-            }
-            let mut fv = [[0.0; LANES]; 3];
-            while done + LANES <= n {
-                let q = avx2::Quad {
-                    pairs: &pairs[done..],
-                    state: &mut state[done..],
-                    root_m: &sqrt_reduced_mass[done..],
-                    force: &mut force[done..],
                 };
-                // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below
-                // n, and each slice holds the four pairs from `done`
-                let (touching, ratio) = unsafe {
-                    avx2::spring_dashpot::<COMMIT>(
-                        &law,
-                        inp.x,
-                        inp.v,
-                        inp.r,
-                        periodic,
-                        inp.sqrt_s,
-                        inp.history,
-                        q,
-                        &mut fv,
-                    )
-                };
-                t.contacts += touching as usize;
-                for l in 0..LANES {
-                    if !COMMIT {
-                        t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
-                    }
-                    let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
-                    sink.add(i, j, Vec3::new(fv[0][l], fv[1][l], fv[2][l]));
-                }
-                done += LANES;
             }
+            if WIDE {
+                groups!(avx512::LANES, avx512::spring_dashpot::<COMMIT>);
+            }
+            groups!(LANES, avx2::spring_dashpot::<COMMIT>);
         }
     }
     // the other laws, and the last pairs: a group of four from the vector geometry while one
