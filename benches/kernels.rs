@@ -81,7 +81,14 @@ fn kernels(c: &mut Criterion) {
     c.bench_function("verlet rebuild: 1751 particles, periodic", |b| {
         b.iter(|| {
             let mut v = VerletList::new(2.8e-6);
-            v.rebuild(black_box(&x), &r, &m, Some(Vec3::repeat(side)), &mut list);
+            v.rebuild(
+                black_box(&x),
+                &r,
+                &m,
+                Some(Vec3::repeat(side)),
+                &mut list,
+                true,
+            );
             black_box(list.pairs.len())
         })
     });
@@ -98,7 +105,7 @@ fn skipped_work(c: &mut Criterion) {
     let mut list = ContactList::default();
     let mut verlet = VerletList::new(2.8e-6);
     let l = Vec3::repeat(side);
-    verlet.rebuild(&bodies.x, &bodies.r, &bodies.m, Some(l), &mut list);
+    verlet.rebuild(&bodies.x, &bodies.r, &bodies.m, Some(l), &mut list, true);
     let m = material();
     let kv = KelvinVoigt::new(&LawContext {
         material: &m,

@@ -124,10 +124,6 @@ pub struct ContactList {
     pub sqrt_reduced_mass: Vec<f64>,
     /// Number of particles the pairs were built for (every index is below it).
     pub built_for: usize,
-    /// The force loop neither reads nor writes `state` (`crate::step::HistoryPolicy`): a
-    /// rebuild then gives every pair the default state instead of carrying the old ones over.
-    #[serde(skip)]
-    pub history_off: bool,
     // scratch for rebuilds, kept to avoid re-allocation
     #[serde(skip)]
     new_pairs: Vec<(u32, u32)>,
@@ -597,8 +593,9 @@ impl VerletList {
         }
     }
 
-    /// Rebuild the candidate pairs from positions `x`, radii `r` and masses `m`, carrying
-    /// history over.
+    /// Rebuild the candidate pairs from positions `x`, radii `r` and masses `m`, carrying the
+    /// history of surviving pairs over with `carry_history` (else every pair gets the default
+    /// state: for a force loop that runs without it, `crate::step::HistoryPolicy`).
     /// `periodic` is the box size for a periodic container.
     pub fn rebuild(
         &mut self,
@@ -607,6 +604,7 @@ impl VerletList {
         m: &[f64],
         periodic: Option<Vec3>,
         contacts: &mut ContactList,
+        carry_history: bool,
     ) {
         let n = x.len();
         self.builds += 1;
@@ -821,7 +819,6 @@ impl VerletList {
         reuse(&mut contacts.sqrt_reduced_mass, total, 0.0);
         let (old_rows, old_pairs, old_state) =
             (&contacts.row_start, &contacts.pairs, &contacts.state);
-        let carry = !contacts.history_off;
         // row by row, in parallel chunks of rows: sort the row by j (the force loop's summation
         // order does not depend on the scan), carry the history of surviving pairs over (rows
         // are a few pairs long; not when the force loop runs without it) and store
@@ -835,7 +832,7 @@ impl VerletList {
                     // one row: i is the same, j decides
                     row.sort_unstable_by_key(|q| q.1);
                 }
-                let (old, first) = if carry && p < old_n {
+                let (old, first) = if carry_history && p < old_n {
                     let first = old_rows[p] as usize;
                     (&old_pairs[first..old_rows[p + 1] as usize], first)
                 } else {
@@ -1065,7 +1062,7 @@ mod tests {
                     let mut v = VerletList::new(0.3);
                     v.scalar_scan = scalar_scan;
                     let mut c = ContactList::default();
-                    v.rebuild(&x, &r, &r, periodic, &mut c);
+                    v.rebuild(&x, &r, &r, periodic, &mut c, true);
                     assert_eq!(
                         c.pairs,
                         brute(&x, &r, 0.3, periodic),
@@ -1087,7 +1084,7 @@ mod tests {
         let r = vec![1.0; 3];
         let mut v = VerletList::new(0.2);
         let mut c = ContactList::default();
-        v.rebuild(&x, &r, &r, None, &mut c);
+        v.rebuild(&x, &r, &r, None, &mut c, true);
         assert_eq!(c.pairs, vec![(0, 1)]);
         c.state[0].rest_overlap = 0.05;
         let x2 = vec![
@@ -1095,9 +1092,13 @@ mod tests {
             Vec3::new(1.9, 0.0, 0.0),
             Vec3::new(3.5, 0.0, 0.0),
         ];
-        v.rebuild(&x2, &r, &r, None, &mut c);
+        v.rebuild(&x2, &r, &r, None, &mut c, true);
         assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
         assert_eq!(c.state[0].rest_overlap, 0.05);
         assert_eq!(c.state[1], ContactState::default());
+        // without carrying the history every pair starts from the default state
+        v.rebuild(&x2, &r, &r, None, &mut c, false);
+        assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
+        assert!(c.state.iter().all(|s| *s == ContactState::default()));
     }
 }

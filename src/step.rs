@@ -337,7 +337,6 @@ fn update_neighbours(
     walls: Res<Walls>,
     history: Res<HistoryPolicy>,
 ) {
-    contacts.history_off = !history.commit;
     let periodic = match &*walls {
         Walls::Periodic(p) => Some(p),
         _ => None,
@@ -349,6 +348,7 @@ fn update_neighbours(
             &bodies.m,
             periodic.map(|p| p.size),
             &mut contacts,
+            history.commit,
         );
     }
 }

@@ -16,9 +16,8 @@ fn policy(sim: &Simulation) -> bool {
     sim.app.world().resource::<HistoryPolicy>().commit
 }
 
-/// Phase 0 of `loaded` for `steps` steps, the history policy overridden by `force` if given:
-/// the positions and velocities (bits), the contact list and whether the policy kept the
-/// history.
+/// Phase 0 of `loaded` for `steps` steps, the history policy overridden by `force` if given,
+/// then an evaluation: the positions, velocities and forces (bits) and the contact list.
 fn advance(loaded: &LoadedPipeline, steps: u64, force: Option<bool>) -> (Vec<u64>, ContactList) {
     let mut sim = Simulation::new(loaded).unwrap();
     sim.begin_phase(0);

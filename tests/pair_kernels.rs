@@ -34,6 +34,7 @@ fn packing(n: usize) -> (SolverBodies, ContactList, f64) {
         &bodies.m,
         Some(Vec3::repeat(side)),
         &mut list,
+        true,
     );
     for (k, s) in list.state.iter_mut().enumerate() {
         if k % 2 == 0 {

@@ -141,8 +141,9 @@ pub(super) unsafe fn geometry(
     }
 }
 
-/// The slices of four consecutive pairs that [`spring_dashpot`] reads and writes.
-pub(super) struct Quad<'a> {
+/// The slices of a group of consecutive pairs (four here, eight in `avx512.rs`) that a
+/// `spring_dashpot` kernel reads and writes.
+pub(super) struct Group<'a> {
     pub pairs: &'a [(u32, u32)],
     pub state: &'a mut [ContactState],
     pub root_m: &'a [f64],
@@ -171,7 +172,7 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     periodic: Option<(Vec3, Vec3)>,
     sqrt_s: f64,
     history: bool,
-    q: Quad,
+    q: Group,
     fv: &mut [[f64; 4]; 3],
 ) -> (u32, [f64; 4]) {
     debug_assert!(q.state.len() >= 4 && q.root_m.len() >= 4 && q.force.len() >= 4);

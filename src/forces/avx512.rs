@@ -11,7 +11,7 @@
 //! The functions here carry no `target_feature` of their own: they are inlined into the pair
 //! loop's AVX-512 instance (`block_pass_avx512`) and must only be called from there.
 
-use super::avx2::Quad;
+use super::avx2::Group;
 use crate::contact::{ContactState, SpringDashpot};
 use crate::math::Vec3;
 use std::arch::x86_64::*;
@@ -125,7 +125,7 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     periodic: Option<(Vec3, Vec3)>,
     sqrt_s: f64,
     history: bool,
-    q: Quad,
+    q: Group,
     fv: &mut [[f64; LANES]; 3],
 ) -> (u32, [f64; LANES]) {
     debug_assert!(q.state.len() >= LANES && q.root_m.len() >= LANES && q.force.len() >= LANES);

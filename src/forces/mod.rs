@@ -304,16 +304,12 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
         );
     }
     if within {
-        let fn_ = if history {
-            inp.law.normal_force::<COMMIT>(&geom, s)
-        } else {
-            inp.law
-                .normal_force::<COMMIT>(&geom, &mut ContactState::default())
-        };
+        let mut blank = ContactState::default();
+        let fn_ = inp
+            .law
+            .normal_force::<COMMIT>(&geom, if history { s } else { &mut blank });
         if !COMMIT {
             *force = fn_;
-        }
-        if !COMMIT {
             t.max_relative_overlap = t.max_relative_overlap.max(geom.overlap / geom.r_min);
         }
         t.contacts += 1;
@@ -379,7 +375,7 @@ fn block_pass_in<
                 ($width:expr, $kernel:path) => {
                     let mut fv = [[0.0; $width]; 3];
                     while done + $width <= n {
-                        let q = avx2::Quad {
+                        let q = avx2::Group {
                             pairs: &pairs[done..],
                             state: &mut state[done..],
                             root_m: &sqrt_reduced_mass[done..],
@@ -515,11 +511,11 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
     }
     // the halves as even in pairs as whole blocks allow (the first block of a periodic box holds
     // the pairs across the box's wrap as well), at least one block each
-    let (p0, p1) = (
+    let (start, stop) = (
         blocks.pair_start[run.first],
         blocks.pair_start[run.first + run.count],
     );
-    let target = p0 + (p1 - p0) / 2;
+    let target = start + (stop - start) / 2;
     let ends = &blocks.pair_start[run.first + 1..run.first + run.count];
     // after k blocks the first half ends at or before the target, after k + 1 beyond it
     let k = ends.partition_point(|&e| e <= target);
