@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use sinterdem::config::{LoadedPipeline, default_pipeline, load_pipeline};
 use sinterdem::error::Error;
+use sinterdem::forces::PairKernel;
 use sinterdem::run::{RunOptions, check_report, run_pipeline_partial, summary_table};
 use sinterdem::sim::{PhaseSummary, Progress};
 use std::io::IsTerminal;
@@ -20,8 +21,30 @@ struct Cli {
     /// Threads of the force loop (default 1). Results are bitwise the same for any count.
     #[arg(long, global = true)]
     threads: Option<usize>,
+    /// Pair kernel of the force loop: scalar, avx2, avx512 (default: the fastest this machine
+    /// runs, measured at start). Results are bitwise the same for any kernel.
+    #[arg(long, global = true, value_enum)]
+    kernel: Option<KernelArg>,
     #[command(subcommand)]
     command: Option<Command>,
+}
+
+/// The pair kernels by their command-line names.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum KernelArg {
+    Scalar,
+    Avx2,
+    Avx512,
+}
+
+impl KernelArg {
+    fn kernel(self) -> PairKernel {
+        match self {
+            KernelArg::Scalar => PairKernel::Scalar,
+            KernelArg::Avx2 => PairKernel::Avx2,
+            KernelArg::Avx512 => PairKernel::Avx512,
+        }
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -154,6 +177,10 @@ fn main() -> ExitCode {
     default_sigpipe();
     fix_mmap_threshold();
     let cli = Cli::parse();
+    if let Err(e) = PairKernel::force(cli.kernel.map(KernelArg::kernel)) {
+        eprintln!("error: --kernel: {e}");
+        return ExitCode::from(2);
+    }
     // the whole command runs on a worker of the pool, so that the step's serial parts and its
     // parallel force loop share the same threads instead of competing for the cores
     // one thread by default: on 2 cores two threads pay only from about 10^4 particles on (see
@@ -308,7 +335,7 @@ fn command(cli: Cli) -> ExitCode {
                     let steps = kernel_steps(&loaded, steps)?;
                     let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
                     println!(
-                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts ({} candidate pairs), {} Verlet rebuilds, peak memory {} bytes per particle",
+                        "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts ({} candidate pairs), {} Verlet rebuilds, peak memory {} bytes per particle, pair kernel {}",
                         loaded.pipeline.name,
                         t.particles,
                         t.steps,
@@ -324,7 +351,8 @@ fn command(cli: Cli) -> ExitCode {
                         t.candidates,
                         t.rebuilds,
                         t.bytes_per_particle
-                            .map_or("?".to_string(), |b| format!("{b:.0}"))
+                            .map_or("?".to_string(), |b| format!("{b:.0}")),
+                        PairKernel::detect().name()
                     );
                     println!("  time by stage: {}", t.stage_shares());
                 }

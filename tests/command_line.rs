@@ -215,3 +215,39 @@ fn bench_prints_time_by_stage_and_compares_thread_counts() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--compare-threads"), "{err}");
 }
+
+#[test]
+fn every_pair_kernel_gives_the_same_contacts_and_an_unknown_one_exits_2() {
+    let pipeline = common::project("pipelines/bench_dense_1751.ron");
+    let p = pipeline.to_str().unwrap();
+    // "…, 6899 contacts (9396 candidate pairs), …, pair kernel avx2"
+    let contacts = |out: &str| {
+        let line = out.lines().next().unwrap_or_default();
+        let at = line
+            .find(" contacts (")
+            .expect("the bench line counts the contacts");
+        let start = line[..at].rfind(' ').map_or(0, |k| k + 1);
+        (
+            line[start..at].to_string(),
+            line.rsplit("pair kernel ").next().map(str::to_string),
+        )
+    };
+    let (code, out, err) = sinterdem(&["bench", p, "--steps", "30"]);
+    assert_eq!(code, 0, "{err}");
+    let (auto, chosen) = contacts(&out);
+    let chosen = chosen.expect("the bench line names the pair kernel");
+    assert!(
+        ["scalar", "avx2", "avx512"].contains(&chosen.as_str()),
+        "{out}"
+    );
+    for kernel in sinterdem::forces::PairKernel::available() {
+        let (code, out, err) = sinterdem(&["--kernel", kernel.name(), "bench", p, "--steps", "30"]);
+        assert_eq!(code, 0, "{err}");
+        let (n, named) = contacts(&out);
+        assert_eq!(n, auto, "{} kernel: {out}", kernel.name());
+        assert_eq!(named.as_deref(), Some(kernel.name()), "{out}");
+    }
+    let (code, _, err) = sinterdem(&["--kernel", "avx9", "bench", p, "--steps", "10"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--kernel") && err.contains("avx2"), "{err}");
+}

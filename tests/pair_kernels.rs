@@ -203,3 +203,18 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
     let what = "compaction, periodic, evaluating without history";
     agree::<_, _, false>(&kv, &p1751, 1751, what, false);
 }
+
+#[test]
+fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
+    let fastest = PairKernel::measure_fastest();
+    assert!(PairKernel::available().contains(&fastest), "{fastest:?}");
+    assert!(PairKernel::available().contains(&PairKernel::Scalar));
+    for k in PairKernel::ALL {
+        assert_eq!(PairKernel::from_name(k.name()), Some(k));
+    }
+    assert_eq!(PairKernel::from_name("avx9"), None);
+    PairKernel::force(Some(PairKernel::Scalar)).unwrap();
+    assert_eq!(PairKernel::detect(), PairKernel::Scalar);
+    PairKernel::force(None).unwrap();
+    assert!(PairKernel::available().contains(&PairKernel::detect()));
+}

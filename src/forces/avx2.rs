@@ -23,6 +23,72 @@ const _: () = assert!(
         && std::mem::offset_of!((u32, u32), 1) == 4
 );
 
+/// The first and second indices of the pairs `pairs[..L]`.
+///
+/// # Safety
+/// `pairs` holds at least `L` pairs.
+#[inline(always)]
+pub(super) unsafe fn indices<const L: usize>(pairs: &[(u32, u32)]) -> ([usize; L], [usize; L]) {
+    let (mut i, mut j) = ([0; L], [0; L]);
+    for l in 0..L {
+        // SAFETY: as the caller guarantees
+        let (a, b) = unsafe { *pairs.get_unchecked(l) };
+        (i[l], j[l]) = (a as usize, b as usize);
+    }
+    (i, j)
+}
+
+/// The vector `p[k]` as a row (x, y, z, 0): a masked load, which reads nothing past the third
+/// component (so the last particle's row cannot fault).
+///
+/// # Safety
+/// Called from a function compiled for AVX; `p[k]` is in bounds.
+#[inline(always)]
+pub(super) unsafe fn row(p: *const Vec3, k: usize) -> __m256d {
+    // SAFETY: as the caller guarantees
+    unsafe { _mm256_maskload_pd(p.add(k) as *const f64, _mm256_setr_epi64x(-1, -1, -1, 0)) }
+}
+
+/// The rows `a[ia[l]] − b[ib[l]]` of four lanes: the components' differences, each the scalar
+/// path's subtraction. Two loads a pair and a transpose replace six element gathers, which
+/// made this kernel twice as slow as the scalar one on a host whose gathers are slow (the
+/// gather-data-sampling mitigation; docs/performance.md, session 8).
+///
+/// # Safety
+/// As [`row`], for every index.
+#[inline(always)]
+unsafe fn rows4(a: *const Vec3, ia: [usize; 4], b: *const Vec3, ib: [usize; 4]) -> [__m256d; 4] {
+    // SAFETY: as the caller guarantees
+    unsafe {
+        [
+            _mm256_sub_pd(row(a, ia[0]), row(b, ib[0])),
+            _mm256_sub_pd(row(a, ia[1]), row(b, ib[1])),
+            _mm256_sub_pd(row(a, ia[2]), row(b, ib[2])),
+            _mm256_sub_pd(row(a, ia[3]), row(b, ib[3])),
+        ]
+    }
+}
+
+/// Rows (x, y, z, ·) of four lanes → the x, y and z of the four lanes.
+///
+/// # Safety
+/// Called from a function compiled for AVX.
+#[inline(always)]
+unsafe fn transpose3(r: [__m256d; 4]) -> [__m256d; 3] {
+    // SAFETY: register shuffles
+    unsafe {
+        let t0 = _mm256_unpacklo_pd(r[0], r[1]); // x0 x1 z0 z1
+        let t1 = _mm256_unpackhi_pd(r[0], r[1]); // y0 y1 · ·
+        let t2 = _mm256_unpacklo_pd(r[2], r[3]); // x2 x3 z2 z3
+        let t3 = _mm256_unpackhi_pd(r[2], r[3]); // y2 y3 · ·
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+        ]
+    }
+}
+
 /// Geometry of four pairs in registers (see [`super::Lanes`] for the quantities).
 struct Geometry4 {
     n: [__m256d; 3],
@@ -38,8 +104,7 @@ struct Geometry4 {
 ///
 /// # Safety
 /// Called from a function compiled for AVX2 on a machine that has it; `pairs` holds at least
-/// four pairs whose indices are below `x.len()`, `v.len()` and `r.len()`, and `3 × x.len()`
-/// fits an `i32`.
+/// four pairs whose indices are below `x.len()`, `v.len()` and `r.len()`.
 #[inline(always)]
 unsafe fn geometry4(
     x: &[Vec3],
@@ -51,37 +116,24 @@ unsafe fn geometry4(
     debug_assert!(pairs.len() >= 4);
     // SAFETY: the caller guarantees AVX2 and in-range indices; the loads read 4 pairs
     unsafe {
-        // (i0 j0 i1 j1 i2 j2 i3 j3) → (i0 i1 i2 i3 | j0 j1 j2 j3)
-        let p = _mm256_loadu_si256(pairs.as_ptr() as *const __m256i);
-        let p = _mm256_permutevar8x32_epi32(p, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
-        let i = _mm256_castsi256_si128(p);
-        let j = _mm256_extracti128_si256::<1>(p);
-        // a Vec3 is three consecutive f64: element index 3i + k
-        let i3 = _mm_add_epi32(_mm_slli_epi32::<1>(i), i);
-        let j3 = _mm_add_epi32(_mm_slli_epi32::<1>(j), j);
-        let xp = x.as_ptr() as *const f64;
-        let vp = v.as_ptr() as *const f64;
-        let mut d = [_mm256_setzero_pd(); 3];
-        let mut w = [_mm256_setzero_pd(); 3];
-        for k in 0..3 {
-            let xi = _mm256_i32gather_pd::<8>(xp.add(k), i3);
-            let xj = _mm256_i32gather_pd::<8>(xp.add(k), j3);
-            let mut dk = _mm256_sub_pd(xj, xi);
-            if let Some((size, half)) = periodic {
+        let (i, j) = indices::<4>(pairs);
+        let (xp, vp) = (x.as_ptr(), v.as_ptr());
+        // x_j − x_i and v_i − v_j pair by pair in rows (x, y, z, 0), then by components
+        let mut d = transpose3(rows4(xp, j, xp, i));
+        if let Some((size, half)) = periodic {
+            for (k, dk) in d.iter_mut().enumerate() {
                 // x > h ? x − L : (x < −h ? x + L : x), as `PeriodicSpace::image`
                 let l = _mm256_set1_pd(size[k]);
-                let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(dk, _mm256_set1_pd(half[k]));
-                let lt = _mm256_cmp_pd::<_CMP_LT_OQ>(dk, _mm256_set1_pd(-half[k]));
-                let t = _mm256_blendv_pd(dk, _mm256_add_pd(dk, l), lt);
-                dk = _mm256_blendv_pd(t, _mm256_sub_pd(dk, l), gt);
+                let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(*dk, _mm256_set1_pd(half[k]));
+                let lt = _mm256_cmp_pd::<_CMP_LT_OQ>(*dk, _mm256_set1_pd(-half[k]));
+                let t = _mm256_blendv_pd(*dk, _mm256_add_pd(*dk, l), lt);
+                *dk = _mm256_blendv_pd(t, _mm256_sub_pd(*dk, l), gt);
             }
-            d[k] = dk;
-            let vi = _mm256_i32gather_pd::<8>(vp.add(k), i3);
-            let vj = _mm256_i32gather_pd::<8>(vp.add(k), j3);
-            w[k] = _mm256_sub_pd(vi, vj);
         }
-        let ri = _mm256_i32gather_pd::<8>(r.as_ptr(), i);
-        let rj = _mm256_i32gather_pd::<8>(r.as_ptr(), j);
+        let w = transpose3(rows4(vp, i, vp, j));
+        let rp = r.as_ptr();
+        let ri = _mm256_setr_pd(*rp.add(i[0]), *rp.add(i[1]), *rp.add(i[2]), *rp.add(i[3]));
+        let rj = _mm256_setr_pd(*rp.add(j[0]), *rp.add(j[1]), *rp.add(j[2]), *rp.add(j[3]));
         let sum = _mm256_add_pd(ri, rj);
         let dist2 = _mm256_add_pd(
             _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),

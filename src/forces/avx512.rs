@@ -11,13 +11,78 @@
 //! The functions here carry no `target_feature` of their own: they are inlined into the pair
 //! loop's AVX-512 instance (`block_pass_avx512`) and must only be called from there.
 
-use super::avx2::Group;
+use super::avx2::{Group, indices, row};
 use crate::contact::{ContactState, SpringDashpot};
 use crate::math::Vec3;
 use std::arch::x86_64::*;
 
 /// Pairs per group.
 pub(super) const LANES: usize = 8;
+
+/// The rows `a[ia[l]] − b[ib[l]]` (x, y, z, 0) of eight lanes, lane l and lane l + 4 in the
+/// low and high halves of register l (see `avx2::rows4`).
+///
+/// # Safety
+/// As `avx2::row`, for every index.
+#[inline(always)]
+unsafe fn rows8(
+    a: *const Vec3,
+    ia: [usize; LANES],
+    b: *const Vec3,
+    ib: [usize; LANES],
+) -> [__m512d; 4] {
+    // SAFETY: as the caller guarantees
+    unsafe {
+        [
+            two(a, ia, b, ib, 0),
+            two(a, ia, b, ib, 1),
+            two(a, ia, b, ib, 2),
+            two(a, ia, b, ib, 3),
+        ]
+    }
+}
+
+/// Lanes l and l + 4 of [`rows8`].
+///
+/// # Safety
+/// As [`rows8`].
+#[inline(always)]
+unsafe fn two(
+    a: *const Vec3,
+    ia: [usize; LANES],
+    b: *const Vec3,
+    ib: [usize; LANES],
+    l: usize,
+) -> __m512d {
+    // SAFETY: as the caller guarantees
+    unsafe {
+        let low = _mm256_sub_pd(row(a, ia[l]), row(b, ib[l]));
+        let high = _mm256_sub_pd(row(a, ia[l + 4]), row(b, ib[l + 4]));
+        _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(low), high)
+    }
+}
+
+/// The rows of [`rows8`] → the x, y and z of the eight lanes.
+///
+/// # Safety
+/// Called from a function compiled for AVX-512F.
+#[inline(always)]
+unsafe fn transpose3(r: [__m512d; 4]) -> [__m512d; 3] {
+    // SAFETY: register shuffles
+    unsafe {
+        let t0 = _mm512_unpacklo_pd(r[0], r[1]); // x0 x1 z0 z1 | x4 x5 z4 z5
+        let t1 = _mm512_unpackhi_pd(r[0], r[1]); // y0 y1 · · | y4 y5 · ·
+        let t2 = _mm512_unpacklo_pd(r[2], r[3]); // x2 x3 z2 z3 | x6 x7 z6 z7
+        let t3 = _mm512_unpackhi_pd(r[2], r[3]); // y2 y3 · · | y6 y7 · ·
+        let low = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+        let high = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+        [
+            _mm512_permutex2var_pd(t0, low, t2),
+            _mm512_permutex2var_pd(t1, low, t3),
+            _mm512_permutex2var_pd(t0, high, t2),
+        ]
+    }
+}
 
 /// Geometry of eight pairs in registers.
 struct Geometry8 {
@@ -34,8 +99,7 @@ struct Geometry8 {
 ///
 /// # Safety
 /// Called from a function compiled for AVX-512F and AVX2 on a machine that has them; `pairs`
-/// holds at least eight pairs whose indices are below `x.len()`, `v.len()` and `r.len()`, and
-/// `3 × x.len()` fits an `i32`.
+/// holds at least eight pairs whose indices are below `x.len()`, `v.len()` and `r.len()`.
 #[inline(always)]
 unsafe fn geometry8(
     x: &[Vec3],
@@ -45,41 +109,45 @@ unsafe fn geometry8(
     periodic: Option<(Vec3, Vec3)>,
 ) -> Geometry8 {
     debug_assert!(pairs.len() >= LANES);
-    // SAFETY: the caller guarantees the instructions and in-range indices; the load reads 8
+    // SAFETY: the caller guarantees the instructions and in-range indices; the loads read 8
     // pairs
     unsafe {
-        // (i0 j0 … i7 j7) → (i0 … i7 | j0 … j7)
-        let p = _mm512_loadu_si512(pairs.as_ptr() as *const _);
-        let order = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 1, 3, 5, 7, 9, 11, 13, 15);
-        let p = _mm512_permutexvar_epi32(order, p);
-        let i = _mm512_castsi512_si256(p);
-        let j = _mm512_extracti64x4_epi64::<1>(p);
-        // a Vec3 is three consecutive f64: element index 3i + k
-        let i3 = _mm256_add_epi32(_mm256_slli_epi32::<1>(i), i);
-        let j3 = _mm256_add_epi32(_mm256_slli_epi32::<1>(j), j);
-        let xp = x.as_ptr() as *const f64;
-        let vp = v.as_ptr() as *const f64;
-        let mut d = [_mm512_setzero_pd(); 3];
-        let mut w = [_mm512_setzero_pd(); 3];
-        for k in 0..3 {
-            let xi = _mm512_i32gather_pd::<8>(i3, xp.add(k) as _);
-            let xj = _mm512_i32gather_pd::<8>(j3, xp.add(k) as _);
-            let mut dk = _mm512_sub_pd(xj, xi);
-            if let Some((size, half)) = periodic {
+        let (i, j) = indices::<LANES>(pairs);
+        let (xp, vp) = (x.as_ptr(), v.as_ptr());
+        // x_j − x_i and v_i − v_j pair by pair in rows (x, y, z, 0), then by components
+        let mut d = transpose3(rows8(xp, j, xp, i));
+        if let Some((size, half)) = periodic {
+            for (k, dk) in d.iter_mut().enumerate() {
                 // x > h ? x − L : (x < −h ? x + L : x), as `PeriodicSpace::image`
                 let l = _mm512_set1_pd(size[k]);
-                let gt = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(dk, _mm512_set1_pd(half[k]));
-                let lt = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(dk, _mm512_set1_pd(-half[k]));
-                let t = _mm512_mask_blend_pd(lt, dk, _mm512_add_pd(dk, l));
-                dk = _mm512_mask_blend_pd(gt, t, _mm512_sub_pd(dk, l));
+                let gt = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(*dk, _mm512_set1_pd(half[k]));
+                let lt = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(*dk, _mm512_set1_pd(-half[k]));
+                let t = _mm512_mask_blend_pd(lt, *dk, _mm512_add_pd(*dk, l));
+                *dk = _mm512_mask_blend_pd(gt, t, _mm512_sub_pd(*dk, l));
             }
-            d[k] = dk;
-            let vi = _mm512_i32gather_pd::<8>(i3, vp.add(k) as _);
-            let vj = _mm512_i32gather_pd::<8>(j3, vp.add(k) as _);
-            w[k] = _mm512_sub_pd(vi, vj);
         }
-        let ri = _mm512_i32gather_pd::<8>(i, r.as_ptr() as _);
-        let rj = _mm512_i32gather_pd::<8>(j, r.as_ptr() as _);
+        let w = transpose3(rows8(vp, i, vp, j));
+        let rp = r.as_ptr();
+        let ri = _mm512_setr_pd(
+            *rp.add(i[0]),
+            *rp.add(i[1]),
+            *rp.add(i[2]),
+            *rp.add(i[3]),
+            *rp.add(i[4]),
+            *rp.add(i[5]),
+            *rp.add(i[6]),
+            *rp.add(i[7]),
+        );
+        let rj = _mm512_setr_pd(
+            *rp.add(j[0]),
+            *rp.add(j[1]),
+            *rp.add(j[2]),
+            *rp.add(j[3]),
+            *rp.add(j[4]),
+            *rp.add(j[5]),
+            *rp.add(j[6]),
+            *rp.add(j[7]),
+        );
         let sum = _mm512_add_pd(ri, rj);
         let dist2 = _mm512_add_pd(
             _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),

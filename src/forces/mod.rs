@@ -55,28 +55,122 @@ pub struct PairTally {
     pub max_relative_overlap: f64,
 }
 
-/// Which implementation computes the pair loop's geometry. Both give bitwise the same
-/// results; the vector one is chosen at run time when the machine has it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which implementation computes the pair loop's geometry. All give bitwise the same
+/// results (test `vector_and_scalar_pair_loops_agree_bitwise`), so the choice changes only the
+/// speed: [`PairKernel::detect`] takes the one measured fastest on this machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum PairKernel {
     /// One pair at a time, on any machine.
     Scalar,
-    /// Four pairs at a time with AVX2 gathers, square roots and divisions (x86-64).
+    /// Four pairs at a time with AVX2 square roots and divisions (x86-64).
     Avx2,
     /// A spring–dashpot law eight pairs at a time with AVX-512F, the rest as `Avx2` (x86-64).
     Avx512,
 }
 
+/// The kernel forced by [`PairKernel::force`] (0: none).
+static FORCED_KERNEL: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+/// The kernel [`PairKernel::measure_fastest`] chose, once per process.
+static FASTEST_KERNEL: std::sync::OnceLock<PairKernel> = std::sync::OnceLock::new();
+
 impl PairKernel {
-    /// The fastest kernel this machine runs.
-    pub fn detect() -> Self {
-        if PairKernel::Avx512.runs_here() {
-            PairKernel::Avx512
-        } else if PairKernel::Avx2.runs_here() {
-            PairKernel::Avx2
-        } else {
-            PairKernel::Scalar
+    /// Every kernel, slowest to write first.
+    pub const ALL: [PairKernel; 3] = [PairKernel::Scalar, PairKernel::Avx2, PairKernel::Avx512];
+
+    /// The kernel's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairKernel::Scalar => "scalar",
+            PairKernel::Avx2 => "avx2",
+            PairKernel::Avx512 => "avx512",
         }
+    }
+
+    /// The kernel named `name` ([`PairKernel::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The kernels this machine runs.
+    pub fn available() -> Vec<Self> {
+        Self::ALL.into_iter().filter(|k| k.runs_here()).collect()
+    }
+
+    /// Use `kernel` from now on in this process (`None`: the fastest again); one this machine
+    /// cannot run is refused with the kernels it can.
+    pub fn force(kernel: Option<PairKernel>) -> Result<(), String> {
+        use std::sync::atomic::Ordering::Relaxed;
+        match kernel {
+            Some(k) if !k.runs_here() => Err(format!(
+                "this machine cannot run the {} pair kernel; it runs {}",
+                k.name(),
+                Self::available()
+                    .iter()
+                    .map(|k| k.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+            Some(k) => {
+                FORCED_KERNEL.store(k as u8 + 1, Relaxed);
+                Ok(())
+            }
+            None => {
+                FORCED_KERNEL.store(0, Relaxed);
+                Ok(())
+            }
+        }
+    }
+
+    /// The kernel the force loop uses: the one forced by [`PairKernel::force`], else the one
+    /// [`PairKernel::measure_fastest`] found fastest (measured once per process).
+    pub fn detect() -> Self {
+        match FORCED_KERNEL.load(std::sync::atomic::Ordering::Relaxed) {
+            0 => *FASTEST_KERNEL.get_or_init(Self::measure_fastest),
+            k => Self::ALL[k as usize - 1],
+        }
+    }
+
+    /// Time every kernel this machine runs on a small packing (4096 spheres on a jittered
+    /// lattice, about 3 contacts each, 16 blocks) in five interleaved rounds and return the
+    /// fastest by its quickest round. Which is fastest depends on the processor and its
+    /// microcode (AVX-512 may lower the clock; session 8's host ran AVX2 faster than AVX-512,
+    /// session 7's the other way round). About 10 ms.
+    pub fn measure_fastest() -> Self {
+        let kernels = Self::available();
+        if kernels.len() == 1 {
+            return kernels[0];
+        }
+        let (bodies, mut contacts) = calibration_packing();
+        let law = KelvinVoigt::with(1e4, 0.2);
+        let mut f = vec![Vec3::zeros(); bodies.x.len()];
+        let mut best = vec![f64::INFINITY; kernels.len()];
+        for _round in 0..5 {
+            for (k, &kernel) in kernels.iter().enumerate() {
+                let step = PairStep {
+                    mass_scaling: 1.0,
+                    dt: 1e-9,
+                    defer_cross: false,
+                    kernel,
+                    history: false,
+                };
+                let t = std::time::Instant::now();
+                for _ in 0..4 {
+                    pair_forces::<KelvinVoigt, crate::neighbour::FreeSpace, true>(
+                        &law,
+                        &crate::neighbour::FreeSpace,
+                        &bodies,
+                        &mut f,
+                        &mut contacts,
+                        &step,
+                    );
+                }
+                best[k] = best[k].min(t.elapsed().as_secs_f64());
+            }
+        }
+        let fastest = (0..kernels.len())
+            .min_by(|&a, &b| best[a].total_cmp(&best[b]))
+            .unwrap_or(0);
+        kernels[fastest]
     }
 
     /// Whether this machine has the instructions the kernel needs (detected at run time; the
@@ -95,6 +189,41 @@ impl PairKernel {
             PairKernel::Avx2 | PairKernel::Avx512 => false,
         }
     }
+}
+
+/// The packing [`PairKernel::measure_fastest`] times: 16³ spheres of radius 10 µm on a cubic
+/// lattice of spacing 19 µm, jittered by up to ±0.5 µm (a fixed linear congruential sequence),
+/// with small velocities and its Verlet list.
+fn calibration_packing() -> (SolverBodies, ContactList) {
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let (r, a) = (10e-6, 19e-6);
+    let mut particles = Vec::with_capacity(4096);
+    for k in 0..4096usize {
+        let (x, y, z) = (k % 16, (k / 16) % 16, k / 256);
+        let at = Vec3::new(x as f64, y as f64, z as f64) * a;
+        particles.push(crate::powder::ParticleInit {
+            position: at + Vec3::new(next(), next(), next()) * 1e-6,
+            radius: r,
+            velocity: Vec3::new(next(), next(), next()) * 1e-2,
+        });
+    }
+    let bodies = SolverBodies::from_packing(&particles, 5910.0);
+    let mut contacts = ContactList::default();
+    crate::neighbour::VerletList::new(0.28 * r).rebuild(
+        &bodies.x,
+        &bodies.r,
+        &bodies.m,
+        None,
+        &mut contacts,
+        false,
+    );
+    (bodies, contacts)
 }
 
 /// The constants of one pass of the pair loop.
@@ -381,9 +510,8 @@ fn block_pass_in<
                             root_m: &sqrt_reduced_mass[done..],
                             force: &mut force[done..],
                         };
-                        // SAFETY: the caller checked the kernel's instructions and that 3n
-                        // fits an i32; indices are below n, and each slice holds the group's
-                        // pairs from `done`
+                        // SAFETY: the caller checked the kernel's instructions; indices are
+                        // below n, and each slice holds the group's pairs from `done`
                         let (touching, ratio) = unsafe {
                             $kernel(
                                 &law,
@@ -420,7 +548,7 @@ fn block_pass_in<
     while done < n {
         let lanes = if cfg!(target_arch = "x86_64") && VECTOR && done + LANES <= n {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: the caller checked AVX2 and that 3n fits an i32; indices are below n
+            // SAFETY: the caller checked AVX2; indices are below n
             unsafe {
                 let periodic = inp.space.periodic_box();
                 avx2::geometry(inp.x, inp.v, inp.r, &pairs[done..], periodic, &mut g);
@@ -617,9 +745,9 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         sqrt_s: step.mass_scaling.sqrt(),
         dt: step.dt,
         history: step.history,
-        // the vector kernel's gathers take i32 element offsets 3i + 2; a kernel is used only on
-        // a machine that has its instructions (`block_pass` relies on it)
-        kernel: if n < (i32::MAX / 3) as usize && step.kernel.runs_here() {
+        // a kernel is used only on a machine that has its instructions (`block_pass` relies on
+        // it)
+        kernel: if step.kernel.runs_here() {
             step.kernel
         } else {
             PairKernel::Scalar
