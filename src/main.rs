@@ -355,6 +355,16 @@ fn command(cli: Cli) -> ExitCode {
                         PairKernel::detect().name()
                     );
                     println!("  time by stage: {}", t.stage_shares());
+                    if cli.kernel.is_none() {
+                        let timed: Vec<String> = PairKernel::timed()
+                            .iter()
+                            .map(|(k, s)| format!("{} {:.0} µs", k.name(), s * 1e6))
+                            .collect();
+                        println!(
+                            "  pair kernels timed at start (a pass over 4096 spheres): {}",
+                            timed.join(", ")
+                        );
+                    }
                 }
                 Some(v) => {
                     let (path, values) = v.split_once('=').ok_or_else(|| {

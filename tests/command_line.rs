@@ -234,6 +234,10 @@ fn every_pair_kernel_gives_the_same_contacts_and_an_unknown_one_exits_2() {
     };
     let (code, out, err) = sinterdem(&["bench", p, "--steps", "30"]);
     assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("pair kernels timed at start (a pass over 4096 spheres): scalar "),
+        "{out}"
+    );
     let (auto, chosen) = contacts(&out);
     let chosen = chosen.expect("the bench line names the pair kernel");
     assert!(
@@ -246,6 +250,10 @@ fn every_pair_kernel_gives_the_same_contacts_and_an_unknown_one_exits_2() {
         let (n, named) = contacts(&out);
         assert_eq!(n, auto, "{} kernel: {out}", kernel.name());
         assert_eq!(named.as_deref(), Some(kernel.name()), "{out}");
+        assert!(
+            !out.contains("timed at start"),
+            "a forced kernel is not timed: {out}"
+        );
     }
     let (code, _, err) = sinterdem(&["--kernel", "avx9", "bench", p, "--steps", "10"]);
     assert_eq!(code, 2, "{err}");

@@ -216,5 +216,17 @@ fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
     PairKernel::force(Some(PairKernel::Scalar)).unwrap();
     assert_eq!(PairKernel::detect(), PairKernel::Scalar);
     PairKernel::force(None).unwrap();
-    assert!(PairKernel::available().contains(&PairKernel::detect()));
+    assert_eq!(
+        PairKernel::detect(),
+        PairKernel::fastest_of(PairKernel::timed())
+    );
+    let timed: Vec<PairKernel> = PairKernel::timed().iter().map(|t| t.0).collect();
+    if timed.len() > 1 {
+        assert_eq!(timed, PairKernel::available());
+        assert!(
+            PairKernel::timed()
+                .iter()
+                .all(|t| t.1 > 0.0 && t.1.is_finite())
+        );
+    }
 }

@@ -70,8 +70,8 @@ pub enum PairKernel {
 
 /// The kernel forced by [`PairKernel::force`] (0: none).
 static FORCED_KERNEL: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
-/// The kernel [`PairKernel::measure_fastest`] chose, once per process.
-static FASTEST_KERNEL: std::sync::OnceLock<PairKernel> = std::sync::OnceLock::new();
+/// What [`PairKernel::time_kernels`] measured, once per process.
+static KERNEL_TIMES: std::sync::OnceLock<Vec<(PairKernel, f64)>> = std::sync::OnceLock::new();
 
 impl PairKernel {
     /// Every kernel, slowest to write first.
@@ -121,24 +121,43 @@ impl PairKernel {
         }
     }
 
-    /// The kernel the force loop uses: the one forced by [`PairKernel::force`], else the one
-    /// [`PairKernel::measure_fastest`] found fastest (measured once per process).
+    /// The kernel the force loop uses: the one forced by [`PairKernel::force`], else the
+    /// fastest of [`PairKernel::time_kernels`] (measured once per process, at the first call).
     pub fn detect() -> Self {
         match FORCED_KERNEL.load(std::sync::atomic::Ordering::Relaxed) {
-            0 => *FASTEST_KERNEL.get_or_init(Self::measure_fastest),
+            0 => Self::fastest_of(Self::timed()),
             k => Self::ALL[k as usize - 1],
         }
     }
 
-    /// Time every kernel this machine runs on a small packing (4096 spheres on a jittered
-    /// lattice, about 3 contacts each, 16 blocks) in five interleaved rounds and return the
-    /// fastest by its quickest round. Which is fastest depends on the processor and its
-    /// microcode (AVX-512 may lower the clock; session 8's host ran AVX2 faster than AVX-512,
-    /// session 7's the other way round). About 10 ms.
+    /// The timings behind [`PairKernel::detect`] (measured at the first call of either).
+    pub fn timed() -> &'static [(PairKernel, f64)] {
+        KERNEL_TIMES.get_or_init(Self::time_kernels)
+    }
+
+    /// The fastest kernel of `timings` (the scalar one if there are none).
+    pub fn fastest_of(timings: &[(PairKernel, f64)]) -> Self {
+        timings
+            .iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(PairKernel::Scalar, |t| t.0)
+    }
+
+    /// The fastest kernel, measured now ([`PairKernel::time_kernels`]).
     pub fn measure_fastest() -> Self {
+        Self::fastest_of(&Self::time_kernels())
+    }
+
+    /// Time every kernel this machine runs on a small packing (4096 spheres on a jittered
+    /// lattice, about 3 contacts each, 16 blocks) in five interleaved rounds: seconds a pass
+    /// of the pair loop in each kernel's quickest round. Which is fastest depends on the
+    /// processor and its microcode (AVX-512 may lower the clock; session 8's host ran AVX2
+    /// faster than AVX-512, session 7's the other way round). About 10 ms; a machine with one
+    /// kernel is not timed (0 s).
+    pub fn time_kernels() -> Vec<(PairKernel, f64)> {
         let kernels = Self::available();
         if kernels.len() == 1 {
-            return kernels[0];
+            return vec![(kernels[0], 0.0)];
         }
         let (bodies, mut contacts) = calibration_packing();
         let law = KelvinVoigt::with(1e4, 0.2);
@@ -164,13 +183,10 @@ impl PairKernel {
                         &step,
                     );
                 }
-                best[k] = best[k].min(t.elapsed().as_secs_f64());
+                best[k] = best[k].min(t.elapsed().as_secs_f64() / 4.0);
             }
         }
-        let fastest = (0..kernels.len())
-            .min_by(|&a, &b| best[a].total_cmp(&best[b]))
-            .unwrap_or(0);
-        kernels[fastest]
+        kernels.into_iter().zip(best).collect()
     }
 
     /// Whether this machine has the instructions the kernel needs (detected at run time; the
