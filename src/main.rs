@@ -23,28 +23,21 @@ struct Cli {
     threads: Option<usize>,
     /// Pair kernel of the force loop: scalar, avx2, avx512 (default: the fastest this machine
     /// runs, measured at start). Results are bitwise the same for any kernel.
-    #[arg(long, global = true, value_enum)]
-    kernel: Option<KernelArg>,
+    #[arg(long, global = true, value_parser = parse_kernel)]
+    kernel: Option<PairKernel>,
     #[command(subcommand)]
     command: Option<Command>,
 }
 
-/// The pair kernels by their command-line names.
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
-enum KernelArg {
-    Scalar,
-    Avx2,
-    Avx512,
-}
-
-impl KernelArg {
-    fn kernel(self) -> PairKernel {
-        match self {
-            KernelArg::Scalar => PairKernel::Scalar,
-            KernelArg::Avx2 => PairKernel::Avx2,
-            KernelArg::Avx512 => PairKernel::Avx512,
-        }
-    }
+/// `--kernel`'s value: a pair kernel by its name.
+fn parse_kernel(name: &str) -> Result<PairKernel, String> {
+    PairKernel::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = PairKernel::ALL.iter().map(|k| k.name()).collect();
+        format!(
+            "no pair kernel is named {name:?}; the kernels are {}",
+            names.join(", ")
+        )
+    })
 }
 
 #[derive(Subcommand, Debug)]
@@ -177,7 +170,7 @@ fn main() -> ExitCode {
     default_sigpipe();
     fix_mmap_threshold();
     let cli = Cli::parse();
-    if let Err(e) = PairKernel::force(cli.kernel.map(KernelArg::kernel)) {
+    if let Err(e) = PairKernel::force(cli.kernel) {
         eprintln!("error: --kernel: {e}");
         return ExitCode::from(2);
     }

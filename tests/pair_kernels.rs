@@ -206,7 +206,7 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
 
 #[test]
 fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
-    let fastest = PairKernel::measure_fastest();
+    let fastest = PairKernel::fastest_of(&PairKernel::time_kernels());
     assert!(PairKernel::available().contains(&fastest), "{fastest:?}");
     assert!(PairKernel::available().contains(&PairKernel::Scalar));
     for k in PairKernel::ALL {

@@ -58,7 +58,7 @@ pub struct PairTally {
 /// Which implementation computes the pair loop's geometry. All give bitwise the same
 /// results (test `vector_and_scalar_pair_loops_agree_bitwise`), so the choice changes only the
 /// speed: [`PairKernel::detect`] takes the one measured fastest on this machine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PairKernel {
     /// One pair at a time, on any machine.
     Scalar,
@@ -74,7 +74,7 @@ static FORCED_KERNEL: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8:
 static KERNEL_TIMES: std::sync::OnceLock<Vec<(PairKernel, f64)>> = std::sync::OnceLock::new();
 
 impl PairKernel {
-    /// Every kernel, slowest to write first.
+    /// Every kernel, from the one every machine runs to the widest.
     pub const ALL: [PairKernel; 3] = [PairKernel::Scalar, PairKernel::Avx2, PairKernel::Avx512];
 
     /// The kernel's name on the command line.
@@ -143,11 +143,6 @@ impl PairKernel {
             .map_or(PairKernel::Scalar, |t| t.0)
     }
 
-    /// The fastest kernel, measured now ([`PairKernel::time_kernels`]).
-    pub fn measure_fastest() -> Self {
-        Self::fastest_of(&Self::time_kernels())
-    }
-
     /// Time every kernel this machine runs on a small packing (4096 spheres on a jittered
     /// lattice, about 3 contacts each, 16 blocks) in five interleaved rounds: seconds a pass
     /// of the pair loop in each kernel's quickest round. Which is fastest depends on the
@@ -207,7 +202,7 @@ impl PairKernel {
     }
 }
 
-/// The packing [`PairKernel::measure_fastest`] times: 16³ spheres of radius 10 µm on a cubic
+/// The packing [`PairKernel::time_kernels`] times: 16³ spheres of radius 10 µm on a cubic
 /// lattice of spacing 19 µm, jittered by up to ±0.5 µm (a fixed linear congruential sequence),
 /// with small velocities and its Verlet list.
 fn calibration_packing() -> (SolverBodies, ContactList) {
