@@ -241,7 +241,8 @@ fn every_pair_kernel_gives_the_same_contacts_and_an_unknown_one_exits_2() {
     let (auto, chosen) = contacts(&out);
     let chosen = chosen.expect("the bench line names the pair kernel");
     assert!(
-        ["scalar", "avx2", "avx512"].contains(&chosen.as_str()),
+        sinterdem::forces::PairKernel::from_name(&chosen)
+            .is_some_and(|k| sinterdem::forces::PairKernel::available().contains(&k)),
         "{out}"
     );
     for kernel in sinterdem::forces::PairKernel::available() {

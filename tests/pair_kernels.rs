@@ -208,7 +208,12 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
 fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
     let fastest = PairKernel::fastest_of(&PairKernel::time_kernels());
     assert!(PairKernel::available().contains(&fastest), "{fastest:?}");
-    assert!(PairKernel::available().contains(&PairKernel::Scalar));
+    let measured: Vec<PairKernel> = PairKernel::time_kernels().iter().map(|t| t.0).collect();
+    assert_eq!(
+        measured,
+        PairKernel::available(),
+        "every kernel that runs is timed"
+    );
     for k in PairKernel::ALL {
         assert_eq!(PairKernel::from_name(k.name()), Some(k));
     }

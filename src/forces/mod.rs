@@ -203,16 +203,12 @@ impl PairKernel {
 }
 
 /// The packing [`PairKernel::time_kernels`] times: 16³ spheres of radius 10 µm on a cubic
-/// lattice of spacing 19 µm, jittered by up to ±0.5 µm (a fixed linear congruential sequence),
-/// with small velocities and its Verlet list.
+/// lattice of spacing 19 µm, jittered by up to ±0.5 µm (the run generator, seed 1), with small
+/// velocities and its Verlet list.
 fn calibration_packing() -> (SolverBodies, ContactList) {
-    let mut seed = 0x2545_f491_4f6c_dd1du64;
-    let mut next = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    use rand::RngExt;
+    let mut g = crate::powder::rng(1);
+    let mut next = move || g.random::<f64>() - 0.5;
     let (r, a) = (10e-6, 19e-6);
     let mut particles = Vec::with_capacity(4096);
     for k in 0..4096usize {
