@@ -14,10 +14,12 @@ pub struct ParticleIndex(pub u32);
 
 /// Centre position, m.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[component(summary_tick)]
 pub struct Position(pub Vec3);
 
 /// Velocity, m/s (half-step velocity of the central-difference scheme).
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[component(summary_tick)]
 pub struct Velocity(pub Vec3);
 
 /// Resultant force of the last step (eq. 2), N.
@@ -30,10 +32,12 @@ pub struct ExternalForce(pub Vec3);
 
 /// Radius, m.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[component(summary_tick)]
 pub struct Radius(pub f64);
 
 /// Physical (unscaled) mass, kg. Inertia is `mass × mass_scaling`.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
+#[component(summary_tick)]
 pub struct Mass(pub f64);
 
 /// Index of the particle's material in the pipeline (one material per pipeline today).

@@ -13,6 +13,7 @@ use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_vo
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
 use crate::process::{Process, StepMode};
 use bevy_app::prelude::*;
+use bevy_ecs::change_detection::{ContiguousComponentTicksRef, ContiguousRef};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 
@@ -272,16 +273,31 @@ type EditedParticle = Or<(
     Changed<Mass>,
 )>;
 
+/// What [`gather_bodies`] reads table by table: the components with their change ticks.
+type TrackedParticle = (
+    &'static ParticleIndex,
+    Ref<'static, Position>,
+    Ref<'static, Velocity>,
+    Ref<'static, Radius>,
+    Ref<'static, Mass>,
+);
+
 /// Bring the solver view up to date with the particles' components: all of them when the
 /// particle count changed, else the particles whose components something outside the solver
 /// changed (spawned, moved by hand, restored). The solver's own [`write_back`] bypasses change
-/// detection, so a plain run of steps copies nothing here (the filter reads only the change
-/// ticks).
+/// detection, so a plain run of steps copies nothing here.
+///
+/// The four components keep a summary tick per table (`#[component(summary_tick)]`: the last
+/// change of any row), so a table in which nothing changed since the last gather is skipped
+/// whole, without reading its rows' ticks; in a table with a change, the rows changed since then
+/// are copied (the same rows as the filter [`EditedParticle`], which is used where the query
+/// cannot be iterated table by table).
 pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
     mut verlet: ResMut<VerletList>,
     count: Query<&ParticleIndex>,
     all: Query<ParticleState>,
+    tracked: Query<TrackedParticle>,
     edited: Query<ParticleState, EditedParticle>,
 ) {
     let n = count.iter().len();
@@ -305,8 +321,32 @@ pub fn gather_bodies(
     };
     if resized {
         all.iter().for_each(&mut copy);
-    } else {
+        return;
+    }
+    let Ok(tables) = tracked.contiguous_iter() else {
         edited.iter().for_each(&mut copy);
+        return;
+    };
+    for (idx, x, v, r, m) in tables {
+        let (x, xt) = ContiguousRef::split(x);
+        let (v, vt) = ContiguousRef::split(v);
+        let (r, rt) = ContiguousRef::split(r);
+        let (m, mt) = ContiguousRef::split(m);
+        // `None` (no summary tick) reads the rows
+        if [&xt, &vt, &rt, &mt]
+            .iter()
+            .all(|t| t.summary_tick_is_changed() == Some(false))
+        {
+            continue;
+        }
+        let changed = |t: &ContiguousComponentTicksRef, k: usize| {
+            t.changed()[k].is_newer_than(t.last_run(), t.this_run())
+        };
+        for k in 0..idx.len() {
+            if changed(&xt, k) || changed(&vt, k) || changed(&rt, k) || changed(&mt, k) {
+                copy((&idx[k], &x[k], &v[k], &r[k], &m[k]));
+            }
+        }
     }
 }
 
