@@ -71,7 +71,8 @@ fn components_edited_by_hand_between_steps_reach_the_solver_in_every_table() {
 #[test]
 fn a_plain_run_of_steps_copies_no_component_back_into_the_solver() {
     let mut sim = die();
-    // components stale on purpose: the solver advances without writing them back
+    // the solver's positions differ from the components on purpose, as after steps that
+    // advanced without a write-back: a check that copied unedited rows would undo this
     sim.app
         .world_mut()
         .resource_mut::<SolverBodies>()
