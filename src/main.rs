@@ -348,7 +348,8 @@ fn command(cli: Cli) -> ExitCode {
                         PairKernel::detect().name()
                     );
                     println!("  time by stage: {}", t.stage_shares());
-                    if cli.kernel.is_none() {
+                    // a machine with one kernel has nothing to choose and times nothing
+                    if cli.kernel.is_none() && PairKernel::timed().len() > 1 {
                         let timed: Vec<String> = PairKernel::timed()
                             .iter()
                             .map(|(k, s)| format!("{} {:.0} µs", k.name(), s * 1e6))

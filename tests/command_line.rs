@@ -234,8 +234,10 @@ fn every_pair_kernel_gives_the_same_contacts_and_an_unknown_one_exits_2() {
     };
     let (code, out, err) = sinterdem(&["bench", p, "--steps", "30"]);
     assert_eq!(code, 0, "{err}");
-    assert!(
+    // the start-up timings, printed where there is more than one kernel to choose from
+    assert_eq!(
         out.contains("pair kernels timed at start (a pass over 4096 spheres): scalar "),
+        sinterdem::forces::PairKernel::available().len() > 1,
         "{out}"
     );
     let (auto, chosen) = contacts(&out);
