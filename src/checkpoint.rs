@@ -143,7 +143,9 @@ pub struct Checkpoint {
 pub fn fingerprint(p: &Pipeline) -> String {
     let mut q = p.clone();
     q.record = Record::default();
-    ron::to_string(&q).unwrap_or_default()
+    // RON writes every pipeline it reads; the Debug form (shortest round-trip floats) is as
+    // faithful, should it ever not: an empty fingerprint would match any pipeline
+    ron::to_string(&q).unwrap_or_else(|_| format!("{q:?}"))
 }
 
 /// Write `ck` to `path` (through a temporary file renamed over it).

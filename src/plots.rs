@@ -155,12 +155,18 @@ pub fn write_figure(
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
     {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        for (area, chart) in root.split_evenly(grid).iter().zip(charts) {
-            draw(area, chart)?;
+        // drawn into memory and encoded here (the png crate, which Rerun also builds): plotters'
+        // own file output would compile a second image library
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| e.to_string())?;
+            for (area, chart) in root.split_evenly(grid).iter().zip(charts) {
+                draw(area, chart)?;
+            }
+            root.present().map_err(|e| e.to_string())?;
         }
-        root.present().map_err(|e| e.to_string())?;
+        write_png(&png, size, &rgb)?;
     }
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
@@ -171,6 +177,18 @@ pub fn write_figure(
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(vec![png, svg])
+}
+
+/// Write 8-bit RGB pixels (`size` = width, height) as a PNG file.
+fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let file = std::fs::File::create(path).map_err(|e| err(&e))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().map_err(|e| err(&e))?;
+    w.write_image_data(rgb).map_err(|e| err(&e))?;
+    w.finish().map_err(|e| err(&e))
 }
 
 /// Phase intervals in minutes from the samples (consecutive samples of one phase).
