@@ -16,6 +16,15 @@ fn a_run_leaves_labelled_plots_and_a_report_beside_its_recordings() {
         assert!(png.len() > 10_000, "{fig}.png has content");
         let svg = std::fs::read_to_string(out.join(format!("small_die_{fig}.svg"))).unwrap();
         assert!(svg.starts_with("<svg"), "{fig}.svg");
+        // the PNG's header (IHDR: width, height, 8-bit RGB) has the figure's size, the SVG's
+        let be = |k: usize| u32::from_be_bytes(png[k..k + 4].try_into().unwrap());
+        let size = format!("<svg width=\"{}\" height=\"{}\"", be(16), be(20));
+        assert!(
+            svg.starts_with(&size),
+            "{fig}: {size} against {}",
+            &svg[..40]
+        );
+        assert_eq!((png[24], png[25]), (8, 2), "{fig}.png is 8-bit RGB");
     }
     let axial = std::fs::read_to_string(out.join("small_die_axial.svg")).unwrap();
     for label in [
