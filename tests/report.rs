@@ -22,7 +22,7 @@ fn a_run_leaves_labelled_plots_and_a_report_beside_its_recordings() {
         assert!(
             svg.starts_with(&size),
             "{fig}: {size} against {}",
-            &svg[..40]
+            svg.lines().next().unwrap_or_default()
         );
         assert_eq!((png[24], png[25]), (8, 2), "{fig}.png is 8-bit RGB");
     }
