@@ -161,7 +161,7 @@ struct Grid<'a> {
     x: [&'a [f64]; 3],
     r: &'a [f64],
     skin: f64,
-    /// Scan four candidates at a time with AVX2 (the machine has it; free-space distances).
+    /// Scan with AVX2 (the machine has it and POPCNT; free-space distances).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     vector: bool,
 }
@@ -175,9 +175,8 @@ impl Grid<'_> {
     /// neighbouring cells is visited once, from its lower cell). Every periodic axis has at
     /// least three cells (see [`Grid::scan`]), so a neighbour cell has a single image.
     #[inline]
-    fn upper_neighbours(&self, c: usize, out: &mut [(usize, Vec3); 26]) -> usize {
+    fn upper_neighbours(&self, c: usize, at: [usize; 3], out: &mut [(usize, Vec3); 26]) -> usize {
         let [_, dy, dz] = self.dims;
-        let at = [c / (dy * dz), (c / dz) % dy, c % dz];
         // per axis: the neighbouring coordinates and their shifts, without duplicates
         let axis = |k: usize| {
             let d = self.dims[k] as isize;
@@ -215,8 +214,8 @@ impl Grid<'_> {
         m
     }
 
-    /// The candidate pairs `(min, max)` of particle indices whose lower cell lies in `cells`.
-    /// A periodic box with an axis of fewer than three cells takes minimum images pair by pair
+    /// The candidate pairs of particle indices whose lower cell lies in `cells`, each pair's
+    /// two indices in either order (the rows order them). A periodic box with an axis of fewer than three cells takes minimum images pair by pair
     /// (`S = PeriodicSpace`); otherwise the images come from the cell shifts (`S = FreeSpace`).
     ///
     /// Neighbour cells that follow each other in memory with the same shift (a column along
@@ -226,23 +225,36 @@ impl Grid<'_> {
     fn scan<S: Space>(&self, space: &S, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
         #[cfg(target_arch = "x86_64")]
         if self.vector {
-            // SAFETY: `vector` is set only on a machine with AVX2, and only for free-space
+            // SAFETY: `vector` is set only on a machine with AVX2 and POPCNT, and only for free-space
             // distances (the cell shifts give the images)
             unsafe { self.scan_avx2(cells, out) };
             return self.trim(out);
         }
-        self.scan_in::<S, false>(space, cells, out);
+        self.scan_in(space, cells, out);
         self.trim(out);
     }
 
-    /// [`Grid::scan`] with the four-candidate inner loop, compiled for AVX2.
-    ///
-    /// # Safety
-    /// The machine has AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn scan_avx2(&self, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
-        self.scan_in::<FreeSpace, true>(&FreeSpace, cells, out);
+    /// The cell coordinates of cell `c`.
+    fn cell_at(&self, c: usize) -> [usize; 3] {
+        let [_, dy, dz] = self.dims;
+        [c / (dy * dz), (c / dz) % dy, c % dz]
+    }
+
+    /// `at`, the coordinates of a cell, moved on to the next cell in memory order (no division
+    /// per cell); the coordinates it had.
+    #[inline(always)]
+    fn advance(&self, at: &mut [usize; 3]) -> [usize; 3] {
+        let here = *at;
+        at[2] += 1;
+        if at[2] == self.dims[2] {
+            at[2] = 0;
+            at[1] += 1;
+            if at[1] == self.dims[1] {
+                at[1] = 0;
+                at[0] += 1;
+            }
+        }
+        here
     }
 
     /// The buffer is kept for the next rebuild: cap the slack its growth by doubling left.
@@ -252,10 +264,72 @@ impl Grid<'_> {
         }
     }
 
-    /// The scan; with `VECTOR` (free space, AVX2 checked by the caller) four candidates at a
-    /// time.
+    /// The runs of particles `(b0, b1, shift)` of cell `c`'s upper neighbour cells, merged
+    /// while they are contiguous in the cell order and share a shift, and which of them (if
+    /// any) starts right after the cell itself without a shift (the next cell along z).
+    ///
+    /// A cell whose 26 neighbours are all inside the grid (none an image through a face of
+    /// the box; in free space the side below along x may be missing) has the same five runs of cells everywhere: the next cell along z, and
+    /// the columns of three along z at y + 1 and at x + 1, y − 1 … y + 1, all without a shift.
+    /// Consecutive cells hold consecutive particles, so those runs are read from `start`
+    /// directly (the same particles as the general path's merged runs).
     #[inline(always)]
-    fn scan_in<S: Space, const VECTOR: bool>(
+    fn runs(
+        &self,
+        c: usize,
+        at: [usize; 3],
+        near: &mut [(usize, Vec3); 26],
+        runs: &mut [(usize, usize, Vec3); 27],
+    ) -> (usize, Option<usize>) {
+        let [dx, dy, dz] = self.dims;
+        // (in a periodic box the cell below along x must not be an image through the face:
+        // that image would have a larger index and belong to the half stencil)
+        if at[0] + 2 <= dx
+            && (at[0] >= 1 || !self.periodic)
+            && (1..dy - 1).contains(&at[1])
+            && (1..dz - 1).contains(&at[2])
+        {
+            let column = |first: usize| {
+                (
+                    self.start[first - 1] as usize,
+                    self.start[first + 2] as usize,
+                    Vec3::zeros(),
+                )
+            };
+            let (next, yz) = (c + 1, c + dz);
+            let xy = c + dy * dz;
+            runs[0] = (
+                self.start[next] as usize,
+                self.start[next + 1] as usize,
+                Vec3::zeros(),
+            );
+            runs[1] = column(yz);
+            runs[2] = column(xy - dz);
+            runs[3] = column(xy);
+            runs[4] = column(xy + dz);
+            return (5, Some(0));
+        }
+        let m = self.upper_neighbours(c, at, near);
+        let mut k = 0;
+        for &(cc, shift) in &near[..m] {
+            let (b0, b1) = (self.start[cc] as usize, self.start[cc + 1] as usize);
+            if k > 0 && runs[k - 1].1 == b0 && runs[k - 1].2 == shift {
+                runs[k - 1].1 = b1;
+            } else if b0 < b1 {
+                runs[k] = (b0, b1, shift);
+                k += 1;
+            }
+        }
+        let a1 = self.start[c + 1] as usize;
+        let next = runs[..k]
+            .iter()
+            .position(|&(b0, _, shift)| b0 == a1 && shift == Vec3::zeros());
+        (k, next)
+    }
+
+    /// The scan one candidate at a time: each particle of the cell against its own cell's
+    /// later particles and the runs of the upper neighbour cells.
+    fn scan_in<S: Space>(
         &self,
         space: &S,
         cells: std::ops::Range<usize>,
@@ -264,45 +338,25 @@ impl Grid<'_> {
         out.clear();
         let mut near = [(0usize, Vec3::zeros()); 26];
         let mut runs = [(0usize, 0usize, Vec3::zeros()); 27];
+        let mut at = self.cell_at(cells.start);
         for c in cells {
+            let here = self.advance(&mut at);
             let (a0, a1) = (self.start[c] as usize, self.start[c + 1] as usize);
             if a0 == a1 {
                 continue;
             }
-            let m = self.upper_neighbours(c, &mut near);
-            // runs of particles: the cell's own (from a + 1, added below), then the neighbour
-            // cells, merged while they are contiguous and share a shift
-            let mut k = 0;
-            for &(cc, shift) in &near[..m] {
-                let (b0, b1) = (self.start[cc] as usize, self.start[cc + 1] as usize);
-                if k > 0 && runs[k - 1].1 == b0 && runs[k - 1].2 == shift {
-                    runs[k - 1].1 = b1;
-                } else if b0 < b1 {
-                    runs[k] = (b0, b1, shift);
-                    k += 1;
-                }
-            }
-            let next = runs[..k]
-                .iter()
-                .position(|&(b0, _, shift)| b0 == a1 && shift == Vec3::zeros());
+            let (k, next) = self.runs(c, here, &mut near, &mut runs);
             for a in a0..a1 {
                 let (cut_a, ia) = (self.r[a] + self.skin, self.items[a]);
                 // the own cell's later particles, and the next cell along z when it follows
                 // without a shift
                 let x_a = Vec3::new(self.x[0][a], self.x[1][a], self.x[2][a]);
-                self.visit::<S, VECTOR>(
-                    space,
-                    &x_a,
-                    cut_a,
-                    ia,
-                    a + 1,
-                    next.map_or(a1, |q| runs[q].1),
-                    out,
-                );
+                let own_end = next.map_or(a1, |q| runs[q].1);
+                self.visit(space, &x_a, cut_a, ia, a + 1, own_end, out);
                 for (q, &(b0, b1, shift)) in runs[..k].iter().enumerate() {
                     if Some(q) != next {
                         let xa = x_a - shift;
-                        self.visit::<S, VECTOR>(space, &xa, cut_a, ia, b0, b1, out);
+                        self.visit(space, &xa, cut_a, ia, b0, b1, out);
                     }
                 }
             }
@@ -310,11 +364,10 @@ impl Grid<'_> {
     }
 
     /// The candidates `(min, max)` of particle `ia` at `xa` (cut `r_a + skin`) among the
-    /// particles `b0..b1` of the cell order, appended to `out` without a branch per candidate;
-    /// with `VECTOR` four at a time (the caller checked AVX2).
+    /// particles `b0..b1` of the cell order, appended to `out` without a branch per candidate.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn visit<S: Space, const VECTOR: bool>(
+    fn visit<S: Space>(
         &self,
         space: &S,
         xa: &Vec3,
@@ -324,60 +377,6 @@ impl Grid<'_> {
         b1: usize,
         out: &mut Vec<(u32, u32)>,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if VECTOR {
-            // four at a time: the arithmetic below lane by lane (the same list), the hits
-            // packed to the front by a permutation from [`COMPRESS`]; the caller checked AVX2
-            // and the arrays hold SCAN_PAD entries past every run
-            use std::arch::x86_64::*;
-            debug_assert!(b1 + SCAN_PAD <= self.r.len() && b1 + SCAN_PAD <= self.items.len());
-            // room for the last group's four stores past the hits
-            out.reserve(b1 - b0 + SCAN_PAD);
-            // SAFETY: AVX2 as the caller guarantees; loads read b..b + 4 < b1 + SCAN_PAD; stores
-            // write four pairs at `len` ≤ len₀ + (b − b0) within the capacity reserved above
-            unsafe {
-                let (buf, mut len) = (out.as_mut_ptr() as *mut __m256i, out.len());
-                let a = [
-                    _mm256_set1_pd(xa.x),
-                    _mm256_set1_pd(xa.y),
-                    _mm256_set1_pd(xa.z),
-                ];
-                let cut_a = _mm256_set1_pd(cut_a);
-                let ia = _mm_set1_epi32(ia as i32);
-                let lane = _mm256_setr_epi64x(0, 1, 2, 3);
-                let mut b = b0;
-                while b < b1 {
-                    let d = [
-                        _mm256_sub_pd(_mm256_loadu_pd(self.x[0].as_ptr().add(b)), a[0]),
-                        _mm256_sub_pd(_mm256_loadu_pd(self.x[1].as_ptr().add(b)), a[1]),
-                        _mm256_sub_pd(_mm256_loadu_pd(self.x[2].as_ptr().add(b)), a[2]),
-                    ];
-                    let cut = _mm256_add_pd(cut_a, _mm256_loadu_pd(self.r.as_ptr().add(b)));
-                    let d2 = _mm256_add_pd(
-                        _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
-                        _mm256_mul_pd(d[2], d[2]),
-                    );
-                    let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut));
-                    // lanes past b1 belong to the next run (or the padding)
-                    let inside = _mm256_cmpgt_epi64(_mm256_set1_epi64x((b1 - b) as i64), lane);
-                    let mask = _mm256_movemask_pd(_mm256_and_pd(hit, _mm256_castsi256_pd(inside)))
-                        as usize;
-                    let ib = _mm_loadu_si128(self.items.as_ptr().add(b) as *const __m128i);
-                    let (lo, hi) = (_mm_min_epu32(ia, ib), _mm_max_epu32(ia, ib));
-                    let pairs =
-                        _mm256_setr_m128i(_mm_unpacklo_epi32(lo, hi), _mm_unpackhi_epi32(lo, hi));
-                    let packed = _mm256_permutevar8x32_epi32(
-                        pairs,
-                        _mm256_loadu_si256(COMPRESS[mask].as_ptr() as *const __m256i),
-                    );
-                    _mm256_storeu_si256((buf as *mut (u32, u32)).add(len) as *mut __m256i, packed);
-                    len += mask.count_ones() as usize;
-                    b += 4;
-                }
-                out.set_len(len);
-            }
-            return;
-        }
         out.reserve(b1 - b0);
         let (buf, mut len) = (out.as_mut_ptr(), out.len());
         for b in b0..b1 {
@@ -391,6 +390,114 @@ impl Grid<'_> {
         }
         // SAFETY: the first `len` entries are written
         unsafe { out.set_len(len) };
+    }
+
+    /// [`Grid::scan`] with AVX2, in free space (the cell shifts give the images): a cell's
+    /// particles four at a time, one per lane, against each candidate of the own cell and the
+    /// neighbour runs in turn (its coordinates broadcast). Every lane does the scalar scan's
+    /// arithmetic for its pair — `x_b − (x_a − shift)`, the squares summed in the same order,
+    /// `(r_a + skin) + r_b` — so the pairs are the same. The hits of one candidate, as pairs
+    /// (lane's particle, candidate), are packed to the front by a permutation from [`COMPRESS`]
+    /// and appended without a branch. A loop over a run of candidates exits once per group of
+    /// four particles of the cell, not once per particle.
+    ///
+    /// # Safety
+    /// The machine has AVX2 and POPCNT.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,popcnt")]
+    unsafe fn scan_avx2(&self, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
+        use std::arch::x86_64::*;
+        out.clear();
+        let mut near = [(0usize, Vec3::zeros()); 26];
+        let mut runs = [(0usize, 0usize, Vec3::zeros()); 27];
+        let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+        let skin = _mm256_set1_pd(self.skin);
+        debug_assert!(
+            self.items.len() == self.r.len() && self.x.iter().all(|x| x.len() == self.r.len())
+        );
+        let mut at = self.cell_at(cells.start);
+        for c in cells {
+            let here = self.advance(&mut at);
+            let (a0, a1) = (self.start[c] as usize, self.start[c + 1] as usize);
+            if a0 == a1 {
+                continue;
+            }
+            let (k, next) = self.runs(c, here, &mut near, &mut runs);
+            let own_end = next.map_or(a1, |q| runs[q].1);
+            let others: usize = runs[..k]
+                .iter()
+                .enumerate()
+                .filter(|&(q, _)| Some(q) != next)
+                .map(|(_, &(b0, b1, _))| b1 - b0)
+                .sum();
+            let mut g = a0;
+            while g < a1 {
+                // room for every candidate's four-pair store
+                out.reserve(4 * (own_end - g + others) + SCAN_PAD);
+                // SAFETY: AVX2 as the caller guarantees; the loads of lanes g..g + 4 and of
+                // the candidates read below `a1 + SCAN_PAD ≤ len` (SCAN_PAD entries past the
+                // last particle); a candidate's store writes four pairs at `len`, which grows
+                // by at most four a candidate, within the room reserved above
+                unsafe {
+                    let (buf, mut len) = (out.as_mut_ptr() as *mut (u32, u32), out.len());
+                    // lanes past the cell's last particle get a cut of NaN, which no
+                    // distance is below
+                    let valid = _mm256_cmpgt_epi64(_mm256_set1_epi64x((a1 - g) as i64), lane);
+                    let xa = [0, 1, 2].map(|d| _mm256_loadu_pd(self.x[d].as_ptr().add(g)));
+                    let cut_a = _mm256_blendv_pd(
+                        _mm256_set1_pd(f64::NAN),
+                        _mm256_add_pd(_mm256_loadu_pd(self.r.as_ptr().add(g)), skin),
+                        _mm256_castsi256_pd(valid),
+                    );
+                    // the lanes' particles in the even u32 of four pairs (a, b)
+                    let ia = _mm256_cvtepu32_epi64(_mm_loadu_si128(
+                        self.items.as_ptr().add(g) as *const __m128i
+                    ));
+                    // the hits of lanes `mask` with candidate b, seen from lanes at `xa`
+                    let mut test = |xa: &[__m256d; 3], b: usize, mask: Option<__m256i>| {
+                        let d = [0, 1, 2].map(|d| {
+                            _mm256_sub_pd(_mm256_broadcast_sd(&*self.x[d].as_ptr().add(b)), xa[d])
+                        });
+                        let cut =
+                            _mm256_add_pd(cut_a, _mm256_broadcast_sd(&*self.r.as_ptr().add(b)));
+                        let d2 = _mm256_add_pd(
+                            _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+                            _mm256_mul_pd(d[2], d[2]),
+                        );
+                        let mut hit = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut));
+                        if let Some(mask) = mask {
+                            hit = _mm256_and_pd(hit, _mm256_castsi256_pd(mask));
+                        }
+                        let m = _mm256_movemask_pd(hit) as usize;
+                        let ib = _mm256_set1_epi32(*self.items.get_unchecked(b) as i32);
+                        let pairs = _mm256_blend_epi32::<0b1010_1010>(ia, ib);
+                        let packed = _mm256_permutevar8x32_epi32(
+                            pairs,
+                            _mm256_loadu_si256(COMPRESS[m].as_ptr() as *const __m256i),
+                        );
+                        _mm256_storeu_si256(buf.add(len) as *mut __m256i, packed);
+                        len += m.count_ones() as usize;
+                    };
+                    // the own cell's later particles (lane l pairs with b when g + l < b),
+                    // then the next cell along z when it follows without a shift
+                    for b in g + 1..own_end {
+                        let later = _mm256_cmpgt_epi64(_mm256_set1_epi64x((b - g) as i64), lane);
+                        test(&xa, b, Some(later));
+                    }
+                    for (q, &(b0, b1, shift)) in runs[..k].iter().enumerate() {
+                        if Some(q) != next {
+                            let xs =
+                                [0, 1, 2].map(|d| _mm256_sub_pd(xa[d], _mm256_set1_pd(shift[d])));
+                            for b in b0..b1 {
+                                test(&xs, b, None);
+                            }
+                        }
+                    }
+                    out.set_len(len);
+                }
+                g += 4;
+            }
+        }
     }
 }
 
@@ -702,7 +809,10 @@ impl VerletList {
         in_cell_order(&mut self.cell_r, items, parallel, |j| r[j]);
         let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
         #[cfg(target_arch = "x86_64")]
-        let vector = shifts && !self.scalar_scan && std::arch::is_x86_feature_detected!("avx2");
+        let vector = shifts
+            && !self.scalar_scan
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("popcnt");
         #[cfg(not(target_arch = "x86_64"))]
         let vector = false;
         let grid = Grid {
@@ -741,7 +851,7 @@ impl VerletList {
                 scan(c, out);
             }
         }
-        // group the pairs by row i (a counting sort; with threads the rows in two halves, each
+        // group the pairs by row i, the smaller index (a counting sort; with threads the rows in two halves, each
         // half reading every chunk for its own rows: a row keeps its pairs in scan order, so
         // the list is the same either way)
         let scanned = &chunk_pairs[..chunks];
@@ -758,8 +868,8 @@ impl VerletList {
             let count = |first: usize, counts: &mut [u32]| {
                 let end = first + counts.len();
                 for out in scanned {
-                    for &(i, _) in out {
-                        let i = i as usize;
+                    for &(a, b) in out {
+                        let i = a.min(b) as usize;
                         if (first..end).contains(&i) {
                             counts[i - first] += 1;
                         }
@@ -786,7 +896,8 @@ impl VerletList {
             let place = |first: usize, cursor: &mut [u32], at: u32, to: &mut [(u32, u32)]| {
                 let end = first + cursor.len();
                 for out in scanned {
-                    for &(i, j) in out {
+                    for &(a, b) in out {
+                        let (i, j) = (a.min(b), a.max(b));
                         if (first..end).contains(&(i as usize)) {
                             let c = &mut cursor[i as usize - first];
                             to[(*c - at) as usize] = (i, j);
@@ -1042,6 +1153,8 @@ mod tests {
         // 8 × 6 × 3 cells, then periodic axes of two cells and of one (the half stencil must
         // still visit every pair of cells once)
         for l in [
+            // about 15 particles a cell: several groups of four in the vector scan
+            Vec3::new(7.0, 7.0, 7.0),
             Vec3::new(20.0, 14.0, 9.0),
             Vec3::new(20.0, 14.0, 5.0),
             Vec3::new(20.0, 4.0, 5.0),
