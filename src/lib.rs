@@ -27,6 +27,7 @@ pub mod error;
 pub mod forces;
 #[cfg(feature = "mcap")]
 pub mod inspect;
+pub mod integrate;
 pub mod interrupt;
 pub mod math;
 pub mod measure;

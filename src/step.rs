@@ -544,35 +544,21 @@ fn integrate_in<S: Space>(
     reference: &[Vec3],
     blocks: &crate::neighbour::PairBlocks,
 ) -> (Option<usize>, Option<f64>) {
-    let dt = process.dt;
-    let s = process.mass_scaling;
+    let u = crate::integrate::Update {
+        dt: process.dt,
+        mass_scaling: process.mass_scaling,
+        // four particles at a time where the pair kernel is a vector one (`--kernel scalar`:
+        // one at a time; the same bits either way)
+        vector: PairKernel::detect() != PairKernel::Scalar,
+    };
     let SolverBodies { x, v, f, m, .. } = bodies;
     let measured = reference.len() == x.len();
-    let update = |i: usize, x: &mut Vec3, v: &mut Vec3, f: &Vec3, m: f64| -> (bool, f64) {
-        *v += f * (dt / (m * s));
-        *x += *v * dt;
-        let moved = if measured {
-            space.delta(&reference[i], x).norm_squared()
-        } else {
-            0.0
-        };
-        let finite = x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
-        // a periodic box keeps positions inside [0, l) (minimum images stay valid)
-        *x = space.wrap(*x);
-        (finite, moved)
-    };
     // particles first..first + x.len(): the first non-finite one and the largest displacement
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
         blocks.add_pending(first, f);
-        let (mut bad, mut most) = (None, 0.0f64);
-        for (q, (((x, v), f), m)) in x.iter_mut().zip(v).zip(&*f).zip(m).enumerate() {
-            let (finite, moved) = update(first + q, x, v, f, *m);
-            if !finite && bad.is_none() {
-                bad = Some(first + q);
-            }
-            most = most.max(moved);
-        }
-        (bad, most)
+        let reference = measured.then(|| &reference[first..first + x.len()]);
+        let (bad, most) = crate::integrate::update_range(space, &u, x, v, f, m, reference);
+        (bad.map(|q| first + q), most)
     };
     let (bad, moved) =
         if crate::workers::threads() > 1 && x.len() >= crate::neighbour::PARALLEL_FROM {
