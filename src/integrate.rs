@@ -254,9 +254,12 @@ mod tests {
     use super::*;
     use crate::neighbour::{FreeSpace, PeriodicSpace};
 
+    /// Positions, velocities, forces, masses and references.
+    type State = (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, Vec<f64>, Vec<Vec3>);
+
     /// `n` particles around a box of `size`, some outside it, one with a NaN velocity, all with
     /// forces, masses and references.
-    fn state(n: usize, size: Vec3) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>, Vec<f64>, Vec<Vec3>) {
+    fn state(n: usize, size: Vec3) -> State {
         use rand::RngExt;
         let mut g = crate::powder::rng(11);
         let mut u = move || g.random::<f64>();

@@ -439,7 +439,7 @@ impl Grid<'_> {
                 // last particle); a candidate's store writes four pairs at `len`, which grows
                 // by at most four a candidate, within the room reserved above
                 unsafe {
-                    let (buf, mut len) = (out.as_mut_ptr() as *mut (u32, u32), out.len());
+                    let (buf, mut len) = (out.as_mut_ptr(), out.len());
                     // lanes past the cell's last particle get a cut of NaN, which no
                     // distance is below
                     let valid = _mm256_cmpgt_epi64(_mm256_set1_epi64x((a1 - g) as i64), lane);
