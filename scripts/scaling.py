@@ -40,7 +40,11 @@ with tempfile.TemporaryDirectory() as tmp:
   record: Record(csv: false, plots: false))
 """)
         out = subprocess.run([binary, "--threads", "1", "bench", ron, "--steps", str(steps)], capture_output=True, text=True)
-        line = out.stdout.strip().splitlines()[-1]
+        # the summary line (bench also prints the time by stage and the kernel timings)
+        found = [l for l in out.stdout.splitlines() if " ns per particle-step" in l]
+        if not found:
+            sys.exit(f"sinterdem bench printed no timing for k = {k}:\n{out.stdout}{out.stderr}")
+        line = found[0]
         n = 1751 * k ** 3
         ns = float(line.split(" ns per particle-step")[0].split()[-1])
         mem = line.split("peak memory ")[1].split()[0]
