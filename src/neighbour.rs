@@ -336,6 +336,34 @@ impl Grid<'_> {
         out: &mut Vec<(u32, u32)>,
     ) {
         out.clear();
+        self.each_cell(cells, |a0, a1, runs, next| {
+            for a in a0..a1 {
+                let (cut_a, ia) = (self.r[a] + self.skin, self.items[a]);
+                // the own cell's later particles, and the next cell along z when it follows
+                // without a shift
+                let x_a = Vec3::new(self.x[0][a], self.x[1][a], self.x[2][a]);
+                let own_end = next.map_or(a1, |q| runs[q].1);
+                self.visit(space, &x_a, cut_a, ia, a + 1, own_end, out);
+                for (q, &(b0, b1, shift)) in runs.iter().enumerate() {
+                    if Some(q) != next {
+                        let xa = x_a - shift;
+                        self.visit(space, &xa, cut_a, ia, b0, b1, out);
+                    }
+                }
+            }
+        });
+    }
+
+    /// `visit(a0, a1, runs, next)` for each non-empty cell of `cells`: its particles
+    /// `a0..a1` in the cell order, the runs of its upper neighbour cells and which of them
+    /// continues the cell itself ([`Grid::runs`]). Inlined into each scan, so a scan compiled
+    /// for AVX2 has its loop compiled so too.
+    #[inline(always)]
+    fn each_cell(
+        &self,
+        cells: std::ops::Range<usize>,
+        mut visit: impl FnMut(usize, usize, &[(usize, usize, Vec3)], Option<usize>),
+    ) {
         let mut near = [(0usize, Vec3::zeros()); 26];
         let mut runs = [(0usize, 0usize, Vec3::zeros()); 27];
         let mut at = self.cell_at(cells.start);
@@ -346,20 +374,7 @@ impl Grid<'_> {
                 continue;
             }
             let (k, next) = self.runs(c, here, &mut near, &mut runs);
-            for a in a0..a1 {
-                let (cut_a, ia) = (self.r[a] + self.skin, self.items[a]);
-                // the own cell's later particles, and the next cell along z when it follows
-                // without a shift
-                let x_a = Vec3::new(self.x[0][a], self.x[1][a], self.x[2][a]);
-                let own_end = next.map_or(a1, |q| runs[q].1);
-                self.visit(space, &x_a, cut_a, ia, a + 1, own_end, out);
-                for (q, &(b0, b1, shift)) in runs[..k].iter().enumerate() {
-                    if Some(q) != next {
-                        let xa = x_a - shift;
-                        self.visit(space, &xa, cut_a, ia, b0, b1, out);
-                    }
-                }
-            }
+            visit(a0, a1, &runs[..k], next);
         }
     }
 
@@ -408,23 +423,14 @@ impl Grid<'_> {
     unsafe fn scan_avx2(&self, cells: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>) {
         use std::arch::x86_64::*;
         out.clear();
-        let mut near = [(0usize, Vec3::zeros()); 26];
-        let mut runs = [(0usize, 0usize, Vec3::zeros()); 27];
         let lane = _mm256_setr_epi64x(0, 1, 2, 3);
         let skin = _mm256_set1_pd(self.skin);
         debug_assert!(
             self.items.len() == self.r.len() && self.x.iter().all(|x| x.len() == self.r.len())
         );
-        let mut at = self.cell_at(cells.start);
-        for c in cells {
-            let here = self.advance(&mut at);
-            let (a0, a1) = (self.start[c] as usize, self.start[c + 1] as usize);
-            if a0 == a1 {
-                continue;
-            }
-            let (k, next) = self.runs(c, here, &mut near, &mut runs);
+        self.each_cell(cells, |a0, a1, runs, next| {
             let own_end = next.map_or(a1, |q| runs[q].1);
-            let others: usize = runs[..k]
+            let others: usize = runs
                 .iter()
                 .enumerate()
                 .filter(|&(q, _)| Some(q) != next)
@@ -484,7 +490,7 @@ impl Grid<'_> {
                         let later = _mm256_cmpgt_epi64(_mm256_set1_epi64x((b - g) as i64), lane);
                         test(&xa, b, Some(later));
                     }
-                    for (q, &(b0, b1, shift)) in runs[..k].iter().enumerate() {
+                    for (q, &(b0, b1, shift)) in runs.iter().enumerate() {
                         if Some(q) != next {
                             let xs =
                                 [0, 1, 2].map(|d| _mm256_sub_pd(xa[d], _mm256_set1_pd(shift[d])));
@@ -497,7 +503,7 @@ impl Grid<'_> {
                 }
                 g += 4;
             }
-        }
+        });
     }
 }
 
