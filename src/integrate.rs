@@ -43,30 +43,59 @@ pub fn update_one<S: Space>(
     (finite, moved)
 }
 
-/// [`update_one`] for every particle of the run `x`, `v`, `f`, `m` (and `reference`, of the
-/// same length, when given): the index in the run of the first particle with a non-finite
-/// position, and the largest squared displacement (a NaN one is left out: the non-finite check
-/// reports it).
-pub fn update_range<S: Space>(
-    space: &S,
-    u: &Update,
-    x: &mut [Vec3],
-    v: &mut [Vec3],
-    f: &[Vec3],
-    m: &[f64],
-    reference: Option<&[Vec3]>,
-) -> (Option<usize>, f64) {
-    let n = x.len();
-    assert!(v.len() == n && f.len() == n && m.len() == n);
-    assert!(reference.is_none_or(|r| r.len() == n));
+/// A run of particles to update: positions, velocities, forces and masses, and the positions
+/// at the last Verlet build when the displacement is measured, all of one length.
+pub struct Run<'a> {
+    x: &'a mut [Vec3],
+    v: &'a mut [Vec3],
+    f: &'a [Vec3],
+    m: &'a [f64],
+    reference: Option<&'a [Vec3]>,
+}
+
+impl<'a> Run<'a> {
+    /// The run of these slices.
+    ///
+    /// # Panics
+    /// If their lengths differ.
+    pub fn new(
+        x: &'a mut [Vec3],
+        v: &'a mut [Vec3],
+        f: &'a [Vec3],
+        m: &'a [f64],
+        reference: Option<&'a [Vec3]>,
+    ) -> Self {
+        let n = x.len();
+        assert!(v.len() == n && f.len() == n && m.len() == n);
+        assert!(reference.is_none_or(|r| r.len() == n));
+        Run {
+            x,
+            v,
+            f,
+            m,
+            reference,
+        }
+    }
+}
+
+/// [`update_one`] for every particle of the run: the index in the run of the first particle
+/// with a non-finite position, and the largest squared displacement (a NaN one is left out:
+/// the non-finite check reports it).
+pub fn update_range<S: Space>(space: &S, u: &Update, mut run: Run) -> (Option<usize>, f64) {
     let (mut done, mut bad, mut most) = (0, None, 0.0f64);
     #[cfg(target_arch = "x86_64")]
     if u.vector && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 is checked above; the slices have the same length (asserted)
-        let (d, b, m4) = unsafe { update_avx2(space.periodic_box(), u, x, v, f, m, reference) };
-        (done, bad, most) = (d, b, m4);
+        // SAFETY: AVX2 is checked above; the slices have one length (`Run::new`)
+        (done, bad, most) = unsafe { update_avx2(space.periodic_box(), u, &mut run) };
     }
-    for i in done..n {
+    let Run {
+        x,
+        v,
+        f,
+        m,
+        reference,
+    } = run;
+    for i in done..x.len() {
         let (finite, moved) = update_one(
             space,
             u,
@@ -93,25 +122,21 @@ pub fn update_range<S: Space>(
 /// summed per particle as `(dx² + dy²) + dz²` after one transpose.
 ///
 /// # Safety
-/// The machine has AVX2; `v`, `f`, `m` (and `reference`) have the length of `x`.
+/// The machine has AVX2; the run's slices have one length (as [`Run::new`] checks).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn update_avx2(
     periodic: Option<(Vec3, Vec3)>,
     u: &Update,
-    x: &mut [Vec3],
-    v: &mut [Vec3],
-    f: &[Vec3],
-    m: &[f64],
-    reference: Option<&[Vec3]>,
+    run: &mut Run,
 ) -> (usize, Option<usize>, f64) {
     // SAFETY (for each call): as this function's
     unsafe {
-        match (periodic, reference) {
-            (Some(b), Some(r)) => groups::<true, true>(b, u, x, v, f, m, r),
-            (Some(b), None) => groups::<true, false>(b, u, x, v, f, m, &[]),
-            (None, Some(r)) => groups::<false, true>(Default::default(), u, x, v, f, m, r),
-            (None, None) => groups::<false, false>(Default::default(), u, x, v, f, m, &[]),
+        match (periodic, run.reference.is_some()) {
+            (Some(b), true) => groups::<true, true>(b, u, run),
+            (Some(b), false) => groups::<true, false>(b, u, run),
+            (None, true) => groups::<false, true>(Default::default(), u, run),
+            (None, false) => groups::<false, false>(Default::default(), u, run),
         }
     }
 }
@@ -120,27 +145,27 @@ unsafe fn update_avx2(
 /// space and with or without a reference.
 ///
 /// # Safety
-/// As [`update_avx2`]; `reference` has the length of `x` when `MEASURED`.
+/// As [`update_avx2`]; the run has a reference when `MEASURED`.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn groups<const PERIODIC: bool, const MEASURED: bool>(
     (size, half): (Vec3, Vec3),
     u: &Update,
-    x: &mut [Vec3],
-    v: &mut [Vec3],
-    f: &[Vec3],
-    m: &[f64],
-    reference: &[Vec3],
+    run: &mut Run,
 ) -> (usize, Option<usize>, f64) {
     use std::arch::x86_64::*;
-    let groups = x.len() / 4;
+    let groups = run.x.len() / 4;
+    let m = run.m;
     // SAFETY: AVX2 as the caller guarantees; group g reads and writes the doubles
     // 12 g .. 12 g + 12 of x, v, f (and reference), and the masses 4 g .. 4 g + 4, all within
     // the slices (4 g + 4 ≤ len); Vec3 is three contiguous f64
     unsafe {
-        let (xp, vp) = (x.as_mut_ptr() as *mut f64, v.as_mut_ptr() as *mut f64);
-        let (fp, rp) = (f.as_ptr() as *const f64, reference.as_ptr() as *const f64);
+        let (xp, vp) = (
+            run.x.as_mut_ptr() as *mut f64,
+            run.v.as_mut_ptr() as *mut f64,
+        );
+        let fp = run.f.as_ptr() as *const f64;
+        let rp = run.reference.unwrap_or(&[]).as_ptr() as *const f64;
         let (l, h, minus_h) = (spread(size), spread(half), spread(-half));
         let (dt, s) = (_mm256_set1_pd(u.dt), _mm256_set1_pd(u.mass_scaling));
         let abs = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
@@ -294,15 +319,8 @@ mod tests {
             mass_scaling: 3.0,
             vector,
         };
-        let (bad, most) = update_range(
-            space,
-            &u,
-            &mut x,
-            &mut v,
-            &f,
-            &m,
-            measured.then_some(&reference[..]),
-        );
+        let run = Run::new(&mut x, &mut v, &f, &m, measured.then_some(&reference[..]));
+        let (bad, most) = update_range(space, &u, run);
         (x, v, bad, most)
     }
 
@@ -331,16 +349,17 @@ mod tests {
                     vector,
                 };
                 let periodic = PeriodicSpace::new(size);
+                let (mut x2, mut v2) = (x.clone(), v.clone());
                 let p = update_range(
                     &periodic,
                     &u,
-                    &mut x.clone(),
-                    &mut v.clone(),
-                    &f,
-                    &m,
-                    Some(&reference),
+                    Run::new(&mut x2, &mut v2, &f, &m, Some(&reference)),
                 );
-                let q = update_range(&FreeSpace, &u, &mut x, &mut v, &f, &m, Some(&reference));
+                let q = update_range(
+                    &FreeSpace,
+                    &u,
+                    Run::new(&mut x, &mut v, &f, &m, Some(&reference)),
+                );
                 out.push((p.1.to_bits(), q.1.to_bits()));
             }
             assert_eq!(out[0], out[1], "particle {far} displaced");

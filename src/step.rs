@@ -557,7 +557,8 @@ fn integrate_in<S: Space>(
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
         blocks.add_pending(first, f);
         let reference = measured.then(|| &reference[first..first + x.len()]);
-        let (bad, most) = crate::integrate::update_range(space, &u, x, v, f, m, reference);
+        let run = crate::integrate::Run::new(x, v, f, m, reference);
+        let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
     let (bad, moved) =
