@@ -22,7 +22,8 @@ struct Cli {
     #[arg(long, global = true)]
     threads: Option<usize>,
     /// Pair kernel of the force loop: scalar, avx2, avx512 (default: the fastest this machine
-    /// runs, measured at start). Results are bitwise the same for any kernel.
+    /// runs, measured at start; AVX2 unless another is 10 % faster). Results are bitwise the
+    /// same for any kernel.
     #[arg(long, global = true, value_parser = parse_kernel)]
     kernel: Option<PairKernel>,
     #[command(subcommand)]

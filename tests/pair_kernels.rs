@@ -205,6 +205,18 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
 }
 
 #[test]
+fn another_kernel_replaces_avx2_only_when_it_times_clearly_faster() {
+    use PairKernel::*;
+    let pick = |t: &[(PairKernel, f64)]| PairKernel::fastest_of(t);
+    assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 1.05), (Avx512, 0.98)]), Avx2);
+    assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 1.2), (Avx512, 0.95)]), Avx512);
+    assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 2.0)]), Scalar);
+    assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 1.1)]), Avx2);
+    assert_eq!(pick(&[(Scalar, 0.0)]), Scalar, "a machine with one kernel");
+    assert_eq!(pick(&[]), Scalar);
+}
+
+#[test]
 fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
     let fastest = PairKernel::fastest_of(&PairKernel::time_kernels());
     assert!(PairKernel::available().contains(&fastest), "{fastest:?}");

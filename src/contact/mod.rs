@@ -3,11 +3,12 @@
 //! A contact law is one file implementing [`ContactLaw`] and one line in `contact_laws!`
 //! below, which registers it under the name pipelines use (`contact: "kelvin_voigt"`).
 //! The force loop is generic over the law, so there is no dynamic dispatch per contact.
-//! Two optional items make a law faster without changing its results: `BRANCHLESS` (cheap
-//! arithmetic: evaluated on every candidate pair and kept by a mask) and `spring_dashpot` (a
+//! Three optional items make a law faster without changing its results: `BRANCHLESS` (cheap
+//! arithmetic: evaluated on every candidate pair and kept by a mask), `spring_dashpot` (a
 //! law of that form is evaluated four contacts at a time by the AVX2 kernel,
-//! `forces/avx2.rs`); the test `vector_and_scalar_pair_loops_agree_bitwise` holds a law to
-//! both.
+//! `forces/avx2.rs`) and `sintering` (the sintering law, four contacts at a time in
+//! `forces/avx2.rs` too); the test `vector_and_scalar_pair_loops_agree_bitwise` holds a law
+//! to them.
 //!
 //! | name | file | model |
 //! |---|---|---|
@@ -101,6 +102,11 @@ pub trait ContactLaw: Sync + Send + Sized {
     /// The law as a [`SpringDashpot`], if it is one: the force loop's vector kernel then
     /// evaluates four contacts at once with exactly the arithmetic of [`Self::normal_force`].
     fn spring_dashpot(&self) -> Option<SpringDashpot> {
+        None
+    }
+    /// The law as the [`sintering::Sintering`] law, if it is that one: the force loop's AVX2
+    /// kernel then evaluates four contacts at once with exactly its arithmetic.
+    fn sintering(&self) -> Option<sintering::Sintering> {
         None
     }
     /// Normal force (positive = repulsive), N. With `COMMIT` the contact's history advances

@@ -26,15 +26,15 @@ pub struct Sintering {
     /// k_n, N/m.
     pub stiffness: f64,
     /// π γ_s, N/m.
-    pi_gamma: f64,
+    pub(crate) pi_gamma: f64,
     /// sin(Ψ/2).
-    sin_half: f64,
+    pub(crate) sin_half: f64,
     /// 1 − cos(Ψ/2).
-    one_minus_cos_half: f64,
+    pub(crate) one_minus_cos_half: f64,
     /// π / (8 D_b), s/m⁴·N (so that η = a⁴ · this).
-    eta_per_a4: f64,
+    pub(crate) eta_per_a4: f64,
     /// a_min / R*.
-    min_neck_fraction: f64,
+    pub(crate) min_neck_fraction: f64,
 }
 
 /// Effective grain-boundary diffusion coefficient D_b = D_g δ_g Ω / (k T) (eq. 18), m⁵/(J s).
@@ -71,6 +71,10 @@ impl Sintering {
 
 impl ContactLaw for Sintering {
     const NAME: &'static str = "sintering";
+
+    fn sintering(&self) -> Option<Sintering> {
+        Some(*self)
+    }
 
     fn new(ctx: &LawContext) -> Self {
         let m = ctx.material;
@@ -113,8 +117,8 @@ impl ContactLaw for Sintering {
             // exact Maxwell update for a constant approach rate over the step (eq. 15)
             let x = g.dt * k / eta;
             // one transcendental a contact: e^{−x} − 1 (exact for small x), and e^{−x} from
-            // it to within an ulp of 1
-            let em1 = (-x).exp_m1();
+            // it to within an ulp of 1; the project's own, which the vector kernel repeats
+            let em1 = crate::math::expm1(-x);
             let decay = 1.0 + em1;
             spring_before * decay + eta * (du / g.dt) * (-em1)
         } else {

@@ -12,6 +12,7 @@
 //! forces are one function compiled for AVX2, and must only be called from there.
 
 use super::Lanes;
+use crate::contact::sintering::Sintering;
 use crate::contact::{ContactState, SpringDashpot};
 use crate::math::Vec3;
 use std::arch::x86_64::*;
@@ -289,6 +290,157 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
         }
         if !COMMIT {
             let ov = _mm256_div_pd(g.overlap, _mm256_min_pd(g.ri, g.rj));
+            _mm256_storeu_pd(ratio.as_mut_ptr(), _mm256_and_pd(ov, g.within));
+        }
+        (bits.count_ones(), ratio)
+    }
+}
+
+/// Forces of four pairs under the [`Sintering`] law (eq. 11–18), lane by lane the arithmetic
+/// of `Sintering::normal_force` as the scalar pair loop calls it (`lane_force`): an elastic
+/// bond `k (u − u₀)`, else the Maxwell spring advanced over `dt` (the exact update through
+/// [`crate::math::expm1_avx2`], the scalar law's `expm1` lane by lane) less the driving force
+/// of the neck; zero for a pair apart. Writes, when evaluating, each pair's force; when
+/// committing with `history`, each pair's history as the law does (a pair apart loses its
+/// neck); and the force vectors on j into `fv`. Returns the number of touching pairs and,
+/// when evaluating, each lane's overlap over the smaller radius (0 when apart).
+///
+/// # Safety
+/// As [`geometry4`]; every slice of `q` holds at least four pairs.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn sintering<const COMMIT: bool>(
+    law: &Sintering,
+    x: &[Vec3],
+    v: &[Vec3],
+    r: &[f64],
+    periodic: Option<(Vec3, Vec3)>,
+    dt: f64,
+    history: bool,
+    q: Group,
+    fv: &mut [[f64; 4]; 3],
+) -> (u32, [f64; 4]) {
+    debug_assert!(q.state.len() >= 4 && q.force.len() >= 4);
+    // SAFETY: as the caller guarantees
+    unsafe {
+        let g = geometry4(x, v, r, q.pairs, periodic);
+        let s = q.state;
+        let set = _mm256_set1_pd;
+        let zero = _mm256_setzero_pd();
+        let flag = |f: [bool; 4]| {
+            _mm256_castsi256_pd(_mm256_setr_epi64x(
+                -(f[0] as i64),
+                -(f[1] as i64),
+                -(f[2] as i64),
+                -(f[3] as i64),
+            ))
+        };
+        // the history; without it every contact is in the default state
+        let (prev_in, rest, bonded, touching) = if history {
+            (
+                _mm256_setr_pd(
+                    s[0].prev_overlap,
+                    s[1].prev_overlap,
+                    s[2].prev_overlap,
+                    s[3].prev_overlap,
+                ),
+                _mm256_setr_pd(
+                    s[0].rest_overlap,
+                    s[1].rest_overlap,
+                    s[2].rest_overlap,
+                    s[3].rest_overlap,
+                ),
+                flag([s[0].bonded, s[1].bonded, s[2].bonded, s[3].bonded]),
+                flag([s[0].touching, s[1].touching, s[2].touching, s[3].touching]),
+            )
+        } else {
+            (zero, zero, zero, zero)
+        };
+        let u = g.overlap;
+        let k = set(law.stiffness);
+        let r_star = _mm256_div_pd(_mm256_mul_pd(g.ri, g.rj), _mm256_add_pd(g.ri, g.rj));
+        let r_min = _mm256_min_pd(g.ri, g.rj);
+        let bond = _mm256_mul_pd(k, _mm256_sub_pd(u, rest));
+        // a contact new in this step starts as a neck of its current overlap
+        let prev = _mm256_blendv_pd(u, prev_in, touching);
+        // the neck: √(4 R* max(u, 0)), floored at a_min, capped at a_eq (max_pd gives its
+        // second operand for a NaN u, as f64::max gives the other)
+        let raw = _mm256_sqrt_pd(_mm256_mul_pd(
+            _mm256_mul_pd(set(4.0), r_star),
+            _mm256_max_pd(u, zero),
+        ));
+        let floor = _mm256_mul_pd(set(law.min_neck_fraction), r_star);
+        let a_eq = _mm256_mul_pd(r_min, set(law.sin_half));
+        let neck = _mm256_min_pd(_mm256_max_pd(raw, floor), a_eq);
+        let a2 = _mm256_mul_pd(neck, neck);
+        let eta = _mm256_mul_pd(_mm256_mul_pd(a2, a2), set(law.eta_per_a4));
+        let spring_before = _mm256_mul_pd(k, _mm256_sub_pd(prev, rest));
+        let du = _mm256_sub_pd(u, prev);
+        let elastic = _mm256_add_pd(spring_before, _mm256_mul_pd(k, du));
+        let negate = |a: __m256d| _mm256_xor_pd(a, set(-0.0));
+        let spring = if dt > 0.0 {
+            // the exact Maxwell update (eq. 15) where η is finite
+            let finite =
+                _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(set(-0.0), eta), set(f64::INFINITY));
+            let em1 =
+                crate::math::expm1_avx2(negate(_mm256_div_pd(_mm256_mul_pd(set(dt), k), eta)));
+            let decay = _mm256_add_pd(set(1.0), em1);
+            let flow = _mm256_mul_pd(_mm256_mul_pd(eta, _mm256_div_pd(du, set(dt))), negate(em1));
+            let maxwell = _mm256_add_pd(_mm256_mul_pd(spring_before, decay), flow);
+            _mm256_blendv_pd(elastic, maxwell, finite)
+        } else {
+            elastic
+        };
+        // the driving force of the neck (eq. 16) with r = 2 R*
+        let drive = _mm256_mul_pd(
+            set(law.pi_gamma),
+            _mm256_add_pd(
+                _mm256_mul_pd(_mm256_mul_pd(set(8.0), r_star), set(law.one_minus_cos_half)),
+                _mm256_mul_pd(neck, set(law.sin_half)),
+            ),
+        );
+        let total = _mm256_sub_pd(spring, drive);
+        let force = _mm256_blendv_pd(total, bond, bonded);
+        if !COMMIT {
+            _mm256_storeu_pd(q.force.as_mut_ptr(), _mm256_and_pd(force, g.within));
+        }
+        for (out, nk) in fv.iter_mut().zip(g.n) {
+            _mm256_storeu_pd(
+                out.as_mut_ptr(),
+                _mm256_and_pd(_mm256_mul_pd(nk, force), g.within),
+            );
+        }
+        let bits = _mm256_movemask_pd(g.within) as u32;
+        let mut ratio = [0.0; 4];
+        if COMMIT && history {
+            // the permanent overlap a step leaves: u − F_e / k, or at the equilibrium neck
+            // u − F / k (the bond's force continuous)
+            let eq = _mm256_cmp_pd::<_CMP_GE_OQ>(neck, a_eq);
+            let kept = _mm256_blendv_pd(
+                _mm256_sub_pd(u, _mm256_div_pd(spring, k)),
+                _mm256_sub_pd(u, _mm256_div_pd(total, k)),
+                eq,
+            );
+            let (mut now, mut rest_after) = ([0.0; 4], [0.0; 4]);
+            _mm256_storeu_pd(now.as_mut_ptr(), u);
+            _mm256_storeu_pd(rest_after.as_mut_ptr(), kept);
+            let equilibrium = _mm256_movemask_pd(eq) as u32;
+            for l in 0..4 {
+                let c = &mut s[l];
+                if bits & (1 << l) != 0 {
+                    c.prev_overlap = now[l];
+                    if !c.bonded {
+                        c.rest_overlap = rest_after[l];
+                        c.touching = true;
+                        c.bonded = equilibrium & (1 << l) != 0;
+                    }
+                } else if c.touching {
+                    *c = ContactState::default();
+                }
+            }
+        }
+        if !COMMIT {
+            let ov = _mm256_div_pd(u, r_min);
             _mm256_storeu_pd(ratio.as_mut_ptr(), _mm256_and_pd(ov, g.within));
         }
         (bits.count_ones(), ratio)

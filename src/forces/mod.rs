@@ -135,12 +135,23 @@ impl PairKernel {
         KERNEL_TIMES.get_or_init(Self::time_kernels)
     }
 
-    /// The fastest kernel of `timings` (the scalar one if there are none).
+    /// How much faster than the AVX2 kernel another must time to be taken instead of it.
+    pub const MARGIN: f64 = 0.9;
+
+    /// The kernel to use after `timings`: the fastest, unless the AVX2 kernel is within
+    /// [`PairKernel::MARGIN`] of it (the scalar one if there are none). AVX2 is the fastest on
+    /// this project's hosts so far; the ten-millisecond timing sees neither the lower clock
+    /// that AVX-512 costs some processors over a whole run nor the host's swings of a few per
+    /// cent, which made the start-up pick AVX-512 (about 25 % slower in the benchmark) or once
+    /// the scalar kernel (twice as slow) on session 10's and 11's hosts.
     pub fn fastest_of(timings: &[(PairKernel, f64)]) -> Self {
-        timings
-            .iter()
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or(PairKernel::Scalar, |t| t.0)
+        let fastest = timings.iter().min_by(|a, b| a.1.total_cmp(&b.1));
+        let avx2 = timings.iter().find(|t| t.0 == PairKernel::Avx2);
+        match (fastest, avx2) {
+            (Some(f), Some(a)) if f.1 >= Self::MARGIN * a.1 => PairKernel::Avx2,
+            (Some(f), _) => f.0,
+            (None, _) => PairKernel::Scalar,
+        }
     }
 
     /// Time every kernel this machine runs on a small packing (4096 spheres on a jittered
@@ -505,49 +516,47 @@ fn block_pass_in<
     #[cfg(target_arch = "x86_64")]
     if VECTOR {
         let periodic = inp.space.periodic_box();
-        if let Some(law) = inp.law.spring_dashpot() {
-            // groups of `$width` pairs through `$kernel` (a `spring_dashpot` of the same width)
-            macro_rules! groups {
-                ($width:expr, $kernel:path) => {
-                    let mut fv = [[0.0; $width]; 3];
-                    while done + $width <= n {
-                        let q = avx2::Group {
-                            pairs: &pairs[done..],
-                            state: &mut state[done..],
-                            root_m: &sqrt_reduced_mass[done..],
-                            force: &mut force[done..],
-                        };
-                        // SAFETY: the caller checked the kernel's instructions; indices are
-                        // below n, and each slice holds the group's pairs from `done`
-                        let (touching, ratio) = unsafe {
-                            $kernel(
-                                &law,
-                                inp.x,
-                                inp.v,
-                                inp.r,
-                                periodic,
-                                inp.sqrt_s,
-                                inp.history,
-                                q,
-                                &mut fv,
-                            )
-                        };
-                        t.contacts += touching as usize;
-                        for l in 0..$width {
-                            if !COMMIT {
-                                t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
-                            }
-                            let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
-                            sink.add(i, j, Vec3::new(fv[0][l], fv[1][l], fv[2][l]));
+        // groups of `$width` pairs through `$call`, a kernel of that width called with the
+        // group `$q` and its force vectors `$fv`
+        macro_rules! groups {
+            ($width:expr, $q:ident, $fv:ident => $call:expr) => {
+                let mut $fv = [[0.0; $width]; 3];
+                while done + $width <= n {
+                    let $q = avx2::Group {
+                        pairs: &pairs[done..],
+                        state: &mut state[done..],
+                        root_m: &sqrt_reduced_mass[done..],
+                        force: &mut force[done..],
+                    };
+                    // SAFETY: the caller checked the kernel's instructions; indices are below
+                    // n, and each slice holds the group's pairs from `done`
+                    let (touching, ratio) = unsafe { $call };
+                    t.contacts += touching as usize;
+                    for l in 0..$width {
+                        if !COMMIT {
+                            t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
                         }
-                        done += $width;
+                        let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
+                        sink.add(i, j, Vec3::new($fv[0][l], $fv[1][l], $fv[2][l]));
                     }
-                };
-            }
+                    done += $width;
+                }
+            };
+        }
+        let (x, v, r, sqrt_s, history) = (inp.x, inp.v, inp.r, inp.sqrt_s, inp.history);
+        if let Some(law) = inp.law.spring_dashpot() {
             if WIDE {
-                groups!(avx512::LANES, avx512::spring_dashpot::<COMMIT>);
+                groups!(avx512::LANES, q, fv => avx512::spring_dashpot::<COMMIT>(
+                    &law, x, v, r, periodic, sqrt_s, history, q, &mut fv
+                ));
             }
-            groups!(LANES, avx2::spring_dashpot::<COMMIT>);
+            groups!(LANES, q, fv => avx2::spring_dashpot::<COMMIT>(
+                &law, x, v, r, periodic, sqrt_s, history, q, &mut fv
+            ));
+        } else if let Some(law) = inp.law.sintering() {
+            groups!(LANES, q, fv => avx2::sintering::<COMMIT>(
+                &law, x, v, r, periodic, inp.dt, history, q, &mut fv
+            ));
         }
     }
     // the other laws, and the last pairs: a group of four from the vector geometry while one
