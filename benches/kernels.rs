@@ -111,28 +111,46 @@ fn skipped_work(c: &mut Criterion) {
         material: &m,
         temperature: 293.15,
     });
+    let sint = Sintering::new(&LawContext {
+        material: &m,
+        temperature: 1673.15,
+    });
     let space = PeriodicSpace::new(l);
     let mut f = vec![Vec3::zeros(); bodies.x.len()];
-    let kernels = [PairKernel::Scalar, PairKernel::Avx2, PairKernel::Avx512];
-    for kernel in kernels.into_iter().filter(|k| k.runs_here()) {
-        let step = PairStep {
-            mass_scaling: 1.0,
-            dt: 3e-9,
-            defer_cross: false,
-            kernel,
-            history: true,
-        };
-        c.bench_function(
-            &format!("pair loop (kelvin_voigt, {kernel:?}): 1751 particles"),
-            |b| {
-                b.iter(|| {
-                    black_box(pair_forces::<KelvinVoigt, PeriodicSpace, true>(
-                        &kv, &space, &bodies, &mut f, &mut list, &step,
-                    ))
-                })
-            },
-        );
+    // the pair loop under each law with each kernel the machine runs (the sintering law at
+    // the hold's temperature and a thermal phase's step)
+    fn pair_loop<L: ContactLaw>(
+        c: &mut Criterion,
+        law: &L,
+        dt: f64,
+        space: &PeriodicSpace,
+        bodies: &SolverBodies,
+        f: &mut [Vec3],
+        list: &mut ContactList,
+    ) {
+        let kernels = [PairKernel::Scalar, PairKernel::Avx2, PairKernel::Avx512];
+        for kernel in kernels.into_iter().filter(|k| k.runs_here()) {
+            let step = PairStep {
+                mass_scaling: 1.0,
+                dt,
+                defer_cross: false,
+                kernel,
+                history: true,
+            };
+            c.bench_function(
+                &format!("pair loop ({}, {kernel:?}): 1751 particles", L::NAME),
+                |b| {
+                    b.iter(|| {
+                        black_box(pair_forces::<L, PeriodicSpace, true>(
+                            law, space, bodies, f, list, &step,
+                        ))
+                    })
+                },
+            );
+        }
     }
+    pair_loop(c, &kv, 3e-9, &space, &bodies, &mut f, &mut list);
+    pair_loop(c, &sint, 5e-2, &space, &bodies, &mut f, &mut list);
     // the same particles in a die that just holds them: every particle is checked against
     // the three walls
     let die = DieGeometry {
