@@ -1,11 +1,13 @@
 //! The pair loop four pairs at a time with AVX2 (x86-64, detected at run time): the geometry,
-//! and for a spring–dashpot law the forces and the history too.
+//! and for a spring–dashpot law and for the sintering law the forces and the history too.
 //!
 //! Every lane performs exactly the floating-point operations of the scalar path
 //! (`scalar_geometry`, then the law through `lane_force`) in the same order — a difference, a minimum image by comparison, a sum of
 //! squares, a square root, one division, products — and IEEE square root and division are
 //! correctly rounded in any vector width. No multiply–add is fused (FMA is not enabled), so the
 //! results are bitwise those of the scalar path (test `vector_and_scalar_pair_loops_agree_bitwise`).
+//! The sintering law's one transcendental is `math::expm1_avx2`, the scalar law's
+//! `math::expm1` lane by lane.
 //!
 //! The functions here carry no `target_feature` of their own: they are inlined into the pair
 //! loop's AVX2 instance (`block_pass_avx2`), so that the loop, the law and the scatter of

@@ -473,10 +473,11 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
     }
 }
 
-/// The pairs of one block, in pair order, into a [`BlockSink`]. With `VECTOR` the geometry of
-/// each group of [`LANES`] pairs comes from the AVX2 kernel (the caller checked that the
-/// machine has it), the last pairs' from the scalar one; with `WIDE` too, a spring–dashpot
-/// law's groups of eight come first from the AVX-512 kernel.
+/// The pairs of one block, in pair order, into a [`BlockSink`]. With `VECTOR` each group of
+/// [`LANES`] pairs comes from the AVX2 kernel (the caller checked that the machine has it):
+/// the whole force for a spring–dashpot law and for the sintering law, the geometry for any
+/// other; the last pairs from the scalar one. With `WIDE` too, a spring–dashpot law's groups
+/// of eight come first from the AVX-512 kernel.
 #[inline(always)]
 fn block_pass_in<
     L: ContactLaw,
