@@ -26,12 +26,12 @@ pub fn row_major(m: &Mat3) -> [f64; 9] {
 }
 
 /// ln 2 split for the argument reduction of [`expm1`]: `LN2_HI` has 32 trailing zero bits,
-/// so `k · LN2_HI` is exact for |k| < 2²⁰ (fdlibm's constants).
-const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+/// so `k · LN2_HI` is exact for |k| < 2²⁰ (fdlibm's constants, by their bits).
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
 /// ln 2 − `LN2_HI`.
-const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 /// 1 / ln 2.
-const INV_LN2: f64 = 1.442_695_040_888_963_387_00;
+const INV_LN2: f64 = std::f64::consts::LOG2_E;
 /// 1/n! for n = 2 … 13: the Taylor coefficients of eˣ − 1 − x after x.
 const EXPM1_TAYLOR: [f64; 12] = [
     1.0 / 2.0,
@@ -62,13 +62,8 @@ const EXPM1_HIGH: f64 = 709.0;
 /// −1 below −60, +∞ above 709 (where eˣ − 1 is within a factor 2.2 of overflowing).
 #[inline(always)]
 pub fn expm1(x: f64) -> f64 {
-    let t = if x < EXPM1_LOW {
-        EXPM1_LOW
-    } else if x > EXPM1_HIGH {
-        EXPM1_HIGH
-    } else {
-        x
-    };
+    // NaN stays NaN (and is returned as given below)
+    let t = x.clamp(EXPM1_LOW, EXPM1_HIGH);
     let k = (t * INV_LN2).round_ties_even();
     let r = (t - k * LN2_HI) - k * LN2_LO;
     let mut q = EXPM1_TAYLOR[11];
