@@ -196,6 +196,16 @@ pub(super) unsafe fn geometry(
     }
 }
 
+/// The particles a group of pairs reads (indexed by the pairs), and the space: `periodic` as
+/// in [`geometry4`].
+#[derive(Clone, Copy)]
+pub(super) struct Particles<'a> {
+    pub x: &'a [Vec3],
+    pub v: &'a [Vec3],
+    pub r: &'a [f64],
+    pub periodic: Option<(Vec3, Vec3)>,
+}
+
 /// The slices of a group of consecutive pairs (four here, eight in `avx512.rs`) that a
 /// `spring_dashpot` kernel reads and writes.
 pub(super) struct Group<'a> {
@@ -218,13 +228,9 @@ pub(super) struct Group<'a> {
 /// # Safety
 /// As [`geometry4`]; every slice of `q` holds at least four pairs.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     law: &SpringDashpot,
-    x: &[Vec3],
-    v: &[Vec3],
-    r: &[f64],
-    periodic: Option<(Vec3, Vec3)>,
+    p: Particles,
     sqrt_s: f64,
     history: bool,
     q: Group,
@@ -233,7 +239,7 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     debug_assert!(q.state.len() >= 4 && q.root_m.len() >= 4 && q.force.len() >= 4);
     // SAFETY: as the caller guarantees
     unsafe {
-        let g = geometry4(x, v, r, q.pairs, periodic);
+        let g = geometry4(p.x, p.v, p.r, q.pairs, p.periodic);
         let s = q.state;
         // without the history every contact is in the default state: no permanent overlap,
         // no bond
@@ -310,13 +316,9 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
 /// # Safety
 /// As [`geometry4`]; every slice of `q` holds at least four pairs.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn sintering<const COMMIT: bool>(
     law: &Sintering,
-    x: &[Vec3],
-    v: &[Vec3],
-    r: &[f64],
-    periodic: Option<(Vec3, Vec3)>,
+    p: Particles,
     dt: f64,
     history: bool,
     q: Group,
@@ -325,7 +327,7 @@ pub(super) unsafe fn sintering<const COMMIT: bool>(
     debug_assert!(q.state.len() >= 4 && q.force.len() >= 4);
     // SAFETY: as the caller guarantees
     unsafe {
-        let g = geometry4(x, v, r, q.pairs, periodic);
+        let g = geometry4(p.x, p.v, p.r, q.pairs, p.periodic);
         let s = q.state;
         let set = _mm256_set1_pd;
         let zero = _mm256_setzero_pd();

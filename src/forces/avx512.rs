@@ -11,7 +11,7 @@
 //! The functions here carry no `target_feature` of their own: they are inlined into the pair
 //! loop's AVX-512 instance (`block_pass_avx512`) and must only be called from there.
 
-use super::avx2::{Group, indices, row};
+use super::avx2::{Group, Particles, indices, row};
 use crate::contact::{ContactState, SpringDashpot};
 use crate::math::Vec3;
 use std::arch::x86_64::*;
@@ -184,13 +184,9 @@ unsafe fn geometry8(
 /// # Safety
 /// As [`geometry8`]; every slice of `q` holds at least eight pairs.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     law: &SpringDashpot,
-    x: &[Vec3],
-    v: &[Vec3],
-    r: &[f64],
-    periodic: Option<(Vec3, Vec3)>,
+    p: Particles,
     sqrt_s: f64,
     history: bool,
     q: Group,
@@ -199,7 +195,7 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
     debug_assert!(q.state.len() >= LANES && q.root_m.len() >= LANES && q.force.len() >= LANES);
     // SAFETY: as the caller guarantees
     unsafe {
-        let g = geometry8(x, v, r, q.pairs, periodic);
+        let g = geometry8(p.x, p.v, p.r, q.pairs, p.periodic);
         let s = q.state;
         // without the history every contact is in the default state: no permanent overlap,
         // no bond

@@ -544,19 +544,25 @@ fn block_pass_in<
                 }
             };
         }
-        let (x, v, r, sqrt_s, history) = (inp.x, inp.v, inp.r, inp.sqrt_s, inp.history);
+        let p = avx2::Particles {
+            x: inp.x,
+            v: inp.v,
+            r: inp.r,
+            periodic,
+        };
+        let (sqrt_s, history) = (inp.sqrt_s, inp.history);
         if let Some(law) = inp.law.spring_dashpot() {
             if WIDE {
                 groups!(avx512::LANES, q, fv => avx512::spring_dashpot::<COMMIT>(
-                    &law, x, v, r, periodic, sqrt_s, history, q, &mut fv
+                    &law, p, sqrt_s, history, q, &mut fv
                 ));
             }
             groups!(LANES, q, fv => avx2::spring_dashpot::<COMMIT>(
-                &law, x, v, r, periodic, sqrt_s, history, q, &mut fv
+                &law, p, sqrt_s, history, q, &mut fv
             ));
         } else if let Some(law) = inp.law.sintering() {
             groups!(LANES, q, fv => avx2::sintering::<COMMIT>(
-                &law, x, v, r, periodic, inp.dt, history, q, &mut fv
+                &law, p, inp.dt, history, q, &mut fv
             ));
         }
     }
