@@ -207,7 +207,7 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
 #[test]
 fn another_kernel_replaces_avx2_only_when_it_times_clearly_faster() {
     use PairKernel::*;
-    let pick = |t: &[(PairKernel, f64)]| PairKernel::fastest_of(t);
+    let pick = |t: &[(PairKernel, f64)]| PairKernel::preferred(t);
     assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 1.05), (Avx512, 0.98)]), Avx2);
     assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 1.2), (Avx512, 0.95)]), Avx512);
     assert_eq!(pick(&[(Scalar, 1.0), (Avx2, 2.0)]), Scalar);
@@ -218,7 +218,7 @@ fn another_kernel_replaces_avx2_only_when_it_times_clearly_faster() {
 
 #[test]
 fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
-    let fastest = PairKernel::fastest_of(&PairKernel::time_kernels());
+    let fastest = PairKernel::preferred(&PairKernel::time_kernels());
     assert!(PairKernel::available().contains(&fastest), "{fastest:?}");
     let measured: Vec<PairKernel> = PairKernel::time_kernels().iter().map(|t| t.0).collect();
     assert_eq!(
@@ -235,7 +235,7 @@ fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
     PairKernel::force(None).unwrap();
     assert_eq!(
         PairKernel::detect(),
-        PairKernel::fastest_of(PairKernel::timed())
+        PairKernel::preferred(PairKernel::timed())
     );
     let timed: Vec<PairKernel> = PairKernel::timed().iter().map(|t| t.0).collect();
     if timed.len() > 1 {

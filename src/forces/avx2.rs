@@ -215,6 +215,60 @@ pub(super) struct Group<'a> {
     pub force: &'a mut [f64],
 }
 
+/// The history of four contacts in registers: previous overlap, permanent overlap, and the
+/// "bonded" and "touching" flags as all-ones lanes; the default state (all zero) without
+/// `history`. A kernel that does not read a quantity leaves its loads to be dropped.
+struct History4 {
+    prev: __m256d,
+    rest: __m256d,
+    bonded: __m256d,
+    touching: __m256d,
+}
+
+/// [`History4`] of `s[..4]`.
+///
+/// # Safety
+/// Called from a function compiled for AVX; `s` holds at least four contacts.
+#[inline(always)]
+unsafe fn history4(s: &[ContactState], history: bool) -> History4 {
+    // SAFETY: register set-ups, AVX as the caller guarantees
+    unsafe {
+        if !history {
+            let zero = _mm256_setzero_pd();
+            return History4 {
+                prev: zero,
+                rest: zero,
+                bonded: zero,
+                touching: zero,
+            };
+        }
+        let flag = |f: [bool; 4]| {
+            _mm256_castsi256_pd(_mm256_setr_epi64x(
+                -(f[0] as i64),
+                -(f[1] as i64),
+                -(f[2] as i64),
+                -(f[3] as i64),
+            ))
+        };
+        History4 {
+            prev: _mm256_setr_pd(
+                s[0].prev_overlap,
+                s[1].prev_overlap,
+                s[2].prev_overlap,
+                s[3].prev_overlap,
+            ),
+            rest: _mm256_setr_pd(
+                s[0].rest_overlap,
+                s[1].rest_overlap,
+                s[2].rest_overlap,
+                s[3].rest_overlap,
+            ),
+            bonded: flag([s[0].bonded, s[1].bonded, s[2].bonded, s[3].bonded]),
+            touching: flag([s[0].touching, s[1].touching, s[2].touching, s[3].touching]),
+        }
+    }
+}
+
 /// Forces of four pairs under a [`SpringDashpot`] law, the law's arithmetic of
 /// `KelvinVoigt::normal_force` lane by lane: `F = k (u − u₀)` for a bond, else
 /// `max(k (u − u₀) + (c₀ (√m* √S)) u̇, 0)`; zero for a pair apart. Writes, when evaluating,
@@ -243,23 +297,7 @@ pub(super) unsafe fn spring_dashpot<const COMMIT: bool>(
         let s = q.state;
         // without the history every contact is in the default state: no permanent overlap,
         // no bond
-        let (rest, bonded) = if history {
-            let rest = _mm256_setr_pd(
-                s[0].rest_overlap,
-                s[1].rest_overlap,
-                s[2].rest_overlap,
-                s[3].rest_overlap,
-            );
-            let bonded = _mm256_castsi256_pd(_mm256_setr_epi64x(
-                -(s[0].bonded as i64),
-                -(s[1].bonded as i64),
-                -(s[2].bonded as i64),
-                -(s[3].bonded as i64),
-            ));
-            (rest, bonded)
-        } else {
-            (_mm256_setzero_pd(), _mm256_setzero_pd())
-        };
+        let History4 { rest, bonded, .. } = history4(s, history);
         let elastic = _mm256_mul_pd(
             _mm256_set1_pd(law.stiffness),
             _mm256_sub_pd(g.overlap, rest),
@@ -331,35 +369,12 @@ pub(super) unsafe fn sintering<const COMMIT: bool>(
         let s = q.state;
         let set = _mm256_set1_pd;
         let zero = _mm256_setzero_pd();
-        let flag = |f: [bool; 4]| {
-            _mm256_castsi256_pd(_mm256_setr_epi64x(
-                -(f[0] as i64),
-                -(f[1] as i64),
-                -(f[2] as i64),
-                -(f[3] as i64),
-            ))
-        };
-        // the history; without it every contact is in the default state
-        let (prev_in, rest, bonded, touching) = if history {
-            (
-                _mm256_setr_pd(
-                    s[0].prev_overlap,
-                    s[1].prev_overlap,
-                    s[2].prev_overlap,
-                    s[3].prev_overlap,
-                ),
-                _mm256_setr_pd(
-                    s[0].rest_overlap,
-                    s[1].rest_overlap,
-                    s[2].rest_overlap,
-                    s[3].rest_overlap,
-                ),
-                flag([s[0].bonded, s[1].bonded, s[2].bonded, s[3].bonded]),
-                flag([s[0].touching, s[1].touching, s[2].touching, s[3].touching]),
-            )
-        } else {
-            (zero, zero, zero, zero)
-        };
+        let History4 {
+            prev: prev_in,
+            rest,
+            bonded,
+            touching,
+        } = history4(s, history);
         let u = g.overlap;
         let k = set(law.stiffness);
         let r_star = _mm256_div_pd(_mm256_mul_pd(g.ri, g.rj), _mm256_add_pd(g.ri, g.rj));

@@ -122,10 +122,11 @@ impl PairKernel {
     }
 
     /// The kernel the force loop uses: the one forced by [`PairKernel::force`], else the
-    /// fastest of [`PairKernel::time_kernels`] (measured once per process, at the first call).
+    /// [`PairKernel::preferred`] one after [`PairKernel::time_kernels`] (measured once per
+    /// process, at the first call).
     pub fn detect() -> Self {
         match FORCED_KERNEL.load(std::sync::atomic::Ordering::Relaxed) {
-            0 => Self::fastest_of(Self::timed()),
+            0 => Self::preferred(Self::timed()),
             k => Self::ALL[k as usize - 1],
         }
     }
@@ -144,7 +145,7 @@ impl PairKernel {
     /// that AVX-512 costs some processors over a whole run nor the host's swings of a few per
     /// cent, which made the start-up pick AVX-512 (about 25 % slower in the benchmark) or once
     /// the scalar kernel (twice as slow) on session 10's and 11's hosts.
-    pub fn fastest_of(timings: &[(PairKernel, f64)]) -> Self {
+    pub fn preferred(timings: &[(PairKernel, f64)]) -> Self {
         let fastest = timings.iter().min_by(|a, b| a.1.total_cmp(&b.1));
         let avx2 = timings.iter().find(|t| t.0 == PairKernel::Avx2);
         match (fastest, avx2) {
