@@ -1088,6 +1088,9 @@ pub struct PairBlocks {
     pub owner: Vec<u32>,
     /// The force loop left the cross pairs' forces to be added (see [`PairBlocks::add_pending`]).
     pub pending: bool,
+    /// Force on j of each pair, N, when the force loop splits a single block between threads
+    /// (scratch, see [`PairBlocks::SPLIT_FROM`]).
+    pub pair_force: Vec<Vec3>,
     cursor: Vec<u32>,
 }
 
@@ -1117,6 +1120,11 @@ impl PairBlocks {
 
     /// The particle count from which the force loop has more than one block.
     pub const SEVERAL_FROM: usize = 2048;
+
+    /// The particle count from which the force loop shares a single block's pairs between two
+    /// threads when it has more than one: each half's pair forces are kept by pair and added
+    /// to the particles in pair order afterwards, so the result is bitwise that of one thread.
+    pub const SPLIT_FROM: usize = 1024;
 
     /// Particles per block for `n` particles: one block below 2048 particles (two blocks would
     /// share the few pairs with many cross pairs), else 1/16 of the particles (enough blocks to

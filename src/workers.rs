@@ -52,12 +52,11 @@ pub struct KeepWarm {
 
 impl KeepWarm {
     /// Start polling on the current pool's other workers for a run of steps of `particles`;
-    /// `None` with one thread, or below [`PairBlocks::SEVERAL_FROM`] particles, where the force
-    /// loop is one block and the pollers would only compete with the working thread (measured:
-    /// 10 % slower at 1751 particles).
+    /// `None` with one thread, or below [`PairBlocks::SPLIT_FROM`] particles, where the force
+    /// loop runs on one thread and the pollers would only compete with it.
     pub fn start(particles: usize) -> Option<Self> {
         let threads = threads();
-        if threads < 2 || particles < PairBlocks::SEVERAL_FROM {
+        if threads < 2 || particles < PairBlocks::SPLIT_FROM {
             return None;
         }
         let stop = Arc::new(AtomicBool::new(false));

@@ -1,6 +1,7 @@
 //! The pair loop's vector kernels (AVX2 and AVX-512, chosen at run time) give bitwise the
 //! results of the scalar one: forces, each pair's force, the contacts' history and the
-//! tallies, for both laws, in a periodic box and in free space, committing and evaluating.
+//! tallies, for both laws, in a periodic box and in free space, committing and evaluating; and
+//! two threads sharing one block of the force loop give bitwise the results of one.
 
 mod common;
 
@@ -117,8 +118,20 @@ fn agree_with<L: ContactLaw, S: Space, const COMMIT: bool>(
     history: bool,
     vector: PairKernel,
 ) {
-    let (fa, la, ta) = run::<L, S, COMMIT>(law, space, n, PairKernel::Scalar, history);
-    let (fb, lb, tb) = run::<L, S, COMMIT>(law, space, n, vector, history);
+    let a = run::<L, S, COMMIT>(law, space, n, PairKernel::Scalar, history);
+    let b = run::<L, S, COMMIT>(law, space, n, vector, history);
+    same(n, what, history, a, b);
+}
+
+/// The two passes `a` and `b` over the packing of `n` particles gave bitwise the same forces,
+/// pair forces, history and tallies.
+fn same(
+    n: usize,
+    what: &str,
+    history: bool,
+    (fa, la, ta): (Vec<Vec3>, ContactList, PairTally),
+    (fb, lb, tb): (Vec<Vec3>, ContactList, PairTally),
+) {
     if !history {
         let before = packing(n).1.state;
         assert!(
@@ -202,6 +215,50 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
     agree::<_, _, true>(&kv, &p10000, 10000, what, false);
     let what = "compaction, periodic, evaluating without history";
     agree::<_, _, false>(&kv, &p1751, 1751, what, false);
+}
+
+/// [`run`] on a pool of `threads` workers.
+fn run_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
+    threads: usize,
+    law: &L,
+    space: &S,
+    kernel: PairKernel,
+) -> (Vec<Vec3>, ContactList, PairTally) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| run::<L, S, COMMIT>(law, space, 1751, kernel, true))
+}
+
+/// One thread against two on the 1751-particle packing, whose force loop is one block: two
+/// threads share its pairs (`PairBlocks::SPLIT_FROM`).
+fn split_agrees<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    what: &str,
+) {
+    for kernel in PairKernel::available() {
+        let one = run_on::<L, S, COMMIT>(1, law, space, kernel);
+        let two = run_on::<L, S, COMMIT>(2, law, space, kernel);
+        let what = format!("{what}, {kernel:?}");
+        assert!(
+            one.1.blocks.pair_force.is_empty()
+                && two.1.blocks.pair_force.len() >= two.1.pairs.len(),
+            "{what}: two threads split the block, one does not"
+        );
+        same(1751, &what, true, one, two);
+    }
+}
+
+#[test]
+fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
+    let (kv, sint) = laws(1673.15);
+    let periodic = PeriodicSpace::new(Vec3::repeat(packing(1751).2));
+    split_agrees::<_, _, true>(&kv, &periodic, "compaction, periodic, committing");
+    split_agrees::<_, _, false>(&kv, &FreeSpace, "compaction, free space, evaluating");
+    split_agrees::<_, _, false>(&sint, &periodic, "sintering, periodic, evaluating");
+    split_agrees::<_, _, true>(&sint, &FreeSpace, "sintering, free space, committing");
 }
 
 #[test]

@@ -357,6 +357,14 @@ struct BlockRun<'a> {
     cross: CrossOut,
 }
 
+/// The pair arrays of one pass: a block's rows, or a part of them.
+struct PairSlices<'a> {
+    pairs: &'a [(u32, u32)],
+    state: &'a mut [ContactState],
+    force: &'a mut [f64],
+    sqrt_reduced_mass: &'a [f64],
+}
+
 /// The cross pairs' forces (`PairBlocks::cross_force`), written by the blocks in parallel
 /// through a raw pointer: every place is written by exactly one cross pair, since the block
 /// index's `slot_place` is a permutation of the places, so no two tasks touch one element.
@@ -371,6 +379,12 @@ struct CrossOut {
 unsafe impl Send for CrossOut {}
 unsafe impl Sync for CrossOut {}
 
+/// Where a pass's pair forces go, pair by pair in pair order.
+trait PairSink {
+    /// The force `fv` on j of the pass's pair `p`, `(i, j)`.
+    fn add(&mut self, p: usize, i: usize, j: usize, fv: Vec3);
+}
+
 /// Where one block's pair forces go: `f[i] −= F`, and `f[j] += F` when j is in the block, else
 /// F goes to the place of the pair's cross slot (the next slot, in pair order).
 struct BlockSink<'a> {
@@ -382,9 +396,9 @@ struct BlockSink<'a> {
     end: usize,
 }
 
-impl BlockSink<'_> {
+impl PairSink for BlockSink<'_> {
     #[inline(always)]
-    fn add(&mut self, i: usize, j: usize, fv: Vec3) {
+    fn add(&mut self, _p: usize, i: usize, j: usize, fv: Vec3) {
         // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too; the block
         // index gave every pair with j ≥ end a slot, whose place is below the array's length
         // and written by this pair only (see `CrossOut`)
@@ -399,6 +413,19 @@ impl BlockSink<'_> {
                 self.next_cross += 1;
             }
         }
+    }
+}
+
+/// Each pair's force on j kept by pair (`out[p]`), for [`split_block`] to add to the particles
+/// afterwards.
+struct PairForces<'a> {
+    out: &'a mut [Vec3],
+}
+
+impl PairSink for PairForces<'_> {
+    #[inline(always)]
+    fn add(&mut self, p: usize, _i: usize, _j: usize, fv: Vec3) {
+        self.out[p] = fv;
     }
 }
 
@@ -483,36 +510,24 @@ fn lane_force<L: ContactLaw, S, const COMMIT: bool>(
 fn block_pass_in<
     L: ContactLaw,
     S: Space,
+    K: PairSink,
     const COMMIT: bool,
     const VECTOR: bool,
     const WIDE: bool,
 >(
     inp: &PairInput<L, S>,
-    base: usize,
-    end: usize,
-    run: BlockRun,
+    slices: PairSlices,
+    sink: &mut K,
 ) -> PairTally {
     let mut t = PairTally::default();
-    let BlockRun {
+    let PairSlices {
         pairs,
         state,
         force,
         sqrt_reduced_mass,
-        f,
-        places,
-        cross,
-        ..
-    } = run;
+    } = slices;
     let n = pairs.len();
     assert!(state.len() == n && force.len() == n && sqrt_reduced_mass.len() == n);
-    let mut sink = BlockSink {
-        f,
-        places,
-        cross,
-        next_cross: 0,
-        base,
-        end,
-    };
     let mut g = Lanes::default();
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
@@ -539,7 +554,7 @@ fn block_pass_in<
                             t.max_relative_overlap = t.max_relative_overlap.max(ratio[l]);
                         }
                         let (i, j) = (pairs[done + l].0 as usize, pairs[done + l].1 as usize);
-                        sink.add(i, j, Vec3::new($fv[0][l], $fv[1][l], $fv[2][l]));
+                        sink.add(done + l, i, j, Vec3::new($fv[0][l], $fv[1][l], $fv[2][l]));
                     }
                     done += $width;
                 }
@@ -594,7 +609,7 @@ fn block_pass_in<
                 &mut force[p],
                 &mut t,
             );
-            sink.add(pairs[p].0 as usize, pairs[p].1 as usize, fv);
+            sink.add(p, pairs[p].0 as usize, pairs[p].1 as usize, fv);
         }
         done += lanes;
     }
@@ -604,47 +619,155 @@ fn block_pass_in<
 /// [`block_pass_in`] with the AVX2 geometry, compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn block_pass_avx2<L: ContactLaw, S: Space, const COMMIT: bool>(
+fn block_pass_avx2<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     inp: &PairInput<L, S>,
-    base: usize,
-    end: usize,
-    run: BlockRun,
+    slices: PairSlices,
+    sink: &mut K,
 ) -> PairTally {
-    block_pass_in::<L, S, COMMIT, true, false>(inp, base, end, run)
+    block_pass_in::<L, S, K, COMMIT, true, false>(inp, slices, sink)
 }
 
 /// [`block_pass_in`] with the AVX-512 and AVX2 kernels, compiled for both.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f")]
-fn block_pass_avx512<L: ContactLaw, S: Space, const COMMIT: bool>(
+fn block_pass_avx512<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     inp: &PairInput<L, S>,
-    base: usize,
-    end: usize,
-    run: BlockRun,
+    slices: PairSlices,
+    sink: &mut K,
 ) -> PairTally {
-    block_pass_in::<L, S, COMMIT, true, true>(inp, base, end, run)
+    block_pass_in::<L, S, K, COMMIT, true, true>(inp, slices, sink)
 }
 
-/// One block's pass with the kernel of `inp`.
-fn block_pass<L: ContactLaw, S: Space, const COMMIT: bool>(
+/// A pass over `slices` with the kernel of `inp`, into `sink`.
+fn block_pass<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     inp: &PairInput<L, S>,
-    base: usize,
-    end: usize,
-    run: BlockRun,
+    slices: PairSlices,
+    sink: &mut K,
 ) -> PairTally {
     #[cfg(target_arch = "x86_64")]
     match inp.kernel {
         // SAFETY: `pair_forces` keeps a vector kernel only on a machine that has its
         // instructions (`runs_here`)
         PairKernel::Avx512 => {
-            return unsafe { block_pass_avx512::<L, S, COMMIT>(inp, base, end, run) };
+            return unsafe { block_pass_avx512::<L, S, K, COMMIT>(inp, slices, sink) };
         }
         PairKernel::Avx2 => {
-            return unsafe { block_pass_avx2::<L, S, COMMIT>(inp, base, end, run) };
+            return unsafe { block_pass_avx2::<L, S, K, COMMIT>(inp, slices, sink) };
         }
         PairKernel::Scalar => {}
     }
-    block_pass_in::<L, S, COMMIT, false, false>(inp, base, end, run)
+    block_pass_in::<L, S, K, COMMIT, false, false>(inp, slices, sink)
+}
+
+/// The only block's pass split between two rayon tasks at a row, each pair's force on j kept in
+/// `out` by pair and added to the particles in pair order afterwards ([`scatter_rows`]): the
+/// first task adds its rows' forces while the second still computes the rest, and the rest are
+/// added after the join. Every particle's force gets the same terms in the same order as in one
+/// pass into a [`BlockSink`], so the result is bitwise the same whatever the thread count. For
+/// a single block with more than one thread (`PairBlocks::SPLIT_FROM`), which the blocks
+/// cannot share.
+fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    slices: PairSlices,
+    row_start: &[u32],
+    f: &mut [Vec3],
+    out: &mut Vec<Vec3>,
+) -> PairTally {
+    let PairSlices {
+        pairs,
+        state,
+        force,
+        sqrt_reduced_mass,
+    } = slices;
+    let n = pairs.len();
+    let rows = f.len();
+    assert!(row_start.len() == rows + 1 && row_start[rows] as usize == n);
+    if out.len() < n {
+        out.resize(n, Vec3::zeros());
+    }
+    let out = &mut out[..n];
+    // the first task computes its share and adds it; the second computes the rest
+    let target = (n as f64 * SPLIT_FIRST_SHARE) as usize;
+    let split_row = row_start.partition_point(|&s| (s as usize) <= target) - 1;
+    let mid = row_start[split_row] as usize;
+    let (pairs_a, pairs_b) = pairs.split_at(mid);
+    let (state_a, state_b) = state.split_at_mut(mid);
+    let (force_a, force_b) = force.split_at_mut(mid);
+    let (rm_a, rm_b) = sqrt_reduced_mass.split_at(mid);
+    let (out_a, out_b) = out.split_at_mut(mid);
+    let (ta, tb) = rayon::join(
+        || {
+            let a = PairSlices {
+                pairs: pairs_a,
+                state: state_a,
+                force: force_a,
+                sqrt_reduced_mass: rm_a,
+            };
+            let t = block_pass::<L, S, _, COMMIT>(inp, a, &mut PairForces { out: out_a });
+            f.fill(Vec3::zeros());
+            scatter_rows(pairs, row_start, out_a, 0, 0..split_row, f);
+            t
+        },
+        || {
+            let b = PairSlices {
+                pairs: pairs_b,
+                state: state_b,
+                force: force_b,
+                sqrt_reduced_mass: rm_b,
+            };
+            block_pass::<L, S, _, COMMIT>(inp, b, &mut PairForces { out: &mut *out_b })
+        },
+    );
+    scatter_rows(pairs, row_start, out_b, mid, split_row..rows, f);
+    PairTally {
+        contacts: ta.contacts + tb.contacts,
+        max_relative_overlap: ta.max_relative_overlap.max(tb.max_relative_overlap),
+    }
+}
+
+/// The share of a split block's pairs that the first task computes, which adds them too (about
+/// the share at which both tasks end together; any share gives the same result).
+const SPLIT_FIRST_SHARE: f64 = 0.42;
+
+/// Add the pair forces of `rows` to the particles, pair by pair in pair order (`f[i] −= F`,
+/// `f[j] += F`): `out[p − first]` is pair p's force on j. Each row's `f[i]` is carried in a
+/// register through the row, the same subtractions in the same order (the pairs that add to
+/// `f[i]` as their j all lie in earlier rows).
+#[inline(always)]
+fn scatter_rows(
+    pairs: &[(u32, u32)],
+    row_start: &[u32],
+    out: &[Vec3],
+    first: usize,
+    rows: std::ops::Range<usize>,
+    f: &mut [Vec3],
+) {
+    assert!(rows.end < row_start.len() && rows.end <= f.len());
+    assert!(
+        rows.is_empty()
+            || (row_start[rows.start] as usize >= first
+                && row_start[rows.end] as usize - first <= out.len()
+                && row_start[rows.end] as usize <= pairs.len())
+    );
+    for i in rows {
+        // SAFETY: i < rows.end ≤ f.len(); the row's pairs lie within `pairs` and `out` (checked
+        // above: rows are increasing); every j is below f.len() (the list was built for it,
+        // checked by `pair_forces`)
+        unsafe {
+            let (a, b) = (
+                *row_start.get_unchecked(i) as usize,
+                *row_start.get_unchecked(i + 1) as usize,
+            );
+            let mut acc = *f.get_unchecked(i);
+            for p in a..b {
+                let fv = *out.get_unchecked(p - first);
+                let j = pairs.get_unchecked(p).1 as usize;
+                acc -= fv;
+                *f.get_unchecked_mut(j) += fv;
+            }
+            *f.get_unchecked_mut(i) = acc;
+        }
+    }
 }
 
 /// Run the blocks of `run`, halving it into two `rayon::join` tasks while `parallel`.
@@ -657,9 +780,34 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
 ) -> PairTally {
     let size = blocks.size;
     if run.count == 1 {
-        run.f.fill(Vec3::zeros());
-        let base = run.first * size;
-        return block_pass::<L, S, COMMIT>(inp, base, (base + size).min(n), run);
+        let BlockRun {
+            first,
+            pairs,
+            state,
+            force,
+            sqrt_reduced_mass,
+            f,
+            places,
+            cross,
+            ..
+        } = run;
+        f.fill(Vec3::zeros());
+        let base = first * size;
+        let mut sink = BlockSink {
+            f,
+            places,
+            cross,
+            next_cross: 0,
+            base,
+            end: (base + size).min(n),
+        };
+        let slices = PairSlices {
+            pairs,
+            state,
+            force,
+            sqrt_reduced_mass,
+        };
+        return block_pass::<L, S, _, COMMIT>(inp, slices, &mut sink);
     }
     // the halves as even in pairs as whole blocks allow (the first block of a periodic box holds
     // the pairs across the box's wrap as well), at least one block each
@@ -784,11 +932,26 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         force,
         sqrt_reduced_mass,
         blocks,
+        row_start,
         ..
     } = contacts;
     let mut cross = std::mem::take(&mut blocks.cross_force);
     let count = blocks.pair_start.len() - 1;
     let parallel = crate::workers::threads() > 1 && count > 1;
+    if count == 1 && crate::workers::threads() > 1 && n >= PairBlocks::SPLIT_FROM {
+        let slices = PairSlices {
+            pairs,
+            state,
+            force,
+            sqrt_reduced_mass,
+        };
+        blocks.cross_force = cross;
+        let mut out = std::mem::take(&mut blocks.pair_force);
+        let tally = split_block::<L, S, COMMIT>(&inp, slices, row_start, f, &mut out);
+        blocks.pair_force = out;
+        blocks.pending = false;
+        return tally;
+    }
     let run = BlockRun {
         first: 0,
         count,
