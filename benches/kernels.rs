@@ -1,5 +1,5 @@
-//! Micro-benchmarks (criterion): each contact law's force kernel and the neighbour search.
-//! Run with `cargo bench --bench kernels`.
+//! Micro-benchmarks (criterion), one thread: each contact law's force kernel and the neighbour
+//! search. Run with `cargo bench --bench kernels`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sinterdem::config::Material;
@@ -162,10 +162,16 @@ fn skipped_work(c: &mut Criterion) {
     for x in shifted.x.iter_mut() {
         *x -= Vec3::new(0.5 * side, 0.5 * side, 0.0);
     }
+    let mut scratch = Vec::new();
     c.bench_function("die wall pass: 1751 particles", |b| {
         b.iter(|| {
             black_box(sinterdem::forces::die_wall_forces(
-                &die, &kv, &shifted, &mut f, 1.0,
+                &die,
+                &kv,
+                &shifted,
+                &mut f,
+                1.0,
+                &mut scratch,
             ))
         })
     });
@@ -186,5 +192,13 @@ fn skipped_work(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, kernels, skipped_work);
+/// Every benchmark on one thread (the global rayon pool has one per core, and from
+/// `PairBlocks::SPLIT_FROM` particles two would share the force loop and the wall pass).
+fn one_thread(c: &mut Criterion) {
+    let _one = sinterdem::workers::limit_threads(1);
+    kernels(c);
+    skipped_work(c);
+}
+
+criterion_group!(benches, one_thread);
 criterion_main!(benches);

@@ -477,6 +477,7 @@ fn wall_forces(
     mut tally: ResMut<StepTally>,
     process: Res<Process>,
     material: Res<MaterialRes>,
+    mut scratch: Local<Vec<[f64; 3]>>,
 ) {
     let Walls::Die(die) = &mut *walls else { return };
     let law = KelvinVoigt::new(&LawContext {
@@ -484,7 +485,14 @@ fn wall_forces(
         temperature: process.temperature,
     });
     let mut f = std::mem::take(&mut bodies.f);
-    let t = die_wall_forces(&die.geometry, &law, &bodies, &mut f, process.mass_scaling);
+    let t = die_wall_forces(
+        &die.geometry,
+        &law,
+        &bodies,
+        &mut f,
+        process.mass_scaling,
+        &mut scratch,
+    );
     bodies.f = f;
     die.last = t;
     tally.walls = t;

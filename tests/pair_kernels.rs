@@ -1,7 +1,8 @@
 //! The pair loop's vector kernels (AVX2 and AVX-512, chosen at run time) give bitwise the
 //! results of the scalar one: forces, each pair's force, the contacts' history and the
 //! tallies, for both laws, in a periodic box and in free space, committing and evaluating; and
-//! two threads sharing one block of the force loop give bitwise the results of one.
+//! two threads sharing one block of the force loop, or the die wall pass, give bitwise the
+//! results of one.
 
 mod common;
 
@@ -259,6 +260,61 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
     split_agrees::<_, _, false>(&kv, &FreeSpace, "compaction, free space, evaluating");
     split_agrees::<_, _, false>(&sint, &periodic, "sintering, periodic, evaluating");
     split_agrees::<_, _, true>(&sint, &FreeSpace, "sintering, free space, committing");
+}
+
+#[test]
+fn two_threads_sharing_the_die_wall_pass_give_the_one_thread_forces_and_sums_bitwise() {
+    let (kv, _) = laws(1673.15);
+    let (mut bodies, _, side) = packing(1751);
+    // the box's particles in a die of its width: many touch the cylinder and both punches
+    for x in bodies.x.iter_mut() {
+        *x -= Vec3::new(0.5 * side, 0.5 * side, 0.0);
+    }
+    let die = sinterdem::forces::DieGeometry {
+        radius: 0.5 * side,
+        top: side,
+        top_velocity: -1e-3,
+    };
+    let pass = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut f: Vec<Vec3> = (0..bodies.x.len())
+                .map(|i| Vec3::new(1e-3 * i as f64, -2e-3, 0.5))
+                .collect();
+            let mut scratch = vec![];
+            let t =
+                sinterdem::forces::die_wall_forces(&die, &kv, &bodies, &mut f, 3.0, &mut scratch);
+            (f, t, scratch.len())
+        })
+    };
+    let (f1, t1, used1) = pass(1);
+    let (f2, t2, used2) = pass(2);
+    assert!(
+        used1 == 0 && used2 == 1751,
+        "two threads share the pass, one does not"
+    );
+    assert!(
+        t1.contacts > 300 && t1.top_contacts > 10 && t1.top_force > 0.0 && t1.bottom_force > 0.0,
+        "a pass with contacts on every wall: {t1:?}"
+    );
+    assert_eq!(t1.contacts, t2.contacts);
+    assert_eq!(t1.top_contacts, t2.top_contacts);
+    for (a, b, what) in [
+        (t1.top_force, t2.top_force, "top punch force"),
+        (t1.bottom_force, t2.bottom_force, "bottom punch force"),
+        (t1.die_force, t2.die_force, "die wall force"),
+        (
+            t1.max_relative_overlap,
+            t2.max_relative_overlap,
+            "largest overlap",
+        ),
+    ] {
+        assert_eq!(a.to_bits(), b.to_bits(), "{what}: {a} against {b}");
+    }
+    assert!(bits(&f1) == bits(&f2), "the particles' forces differ");
 }
 
 #[test]

@@ -1016,10 +1016,23 @@ pub fn die_wall_contacts(
     law: &KelvinVoigt,
     bodies: &SolverBodies,
     mass_scaling: f64,
+    visit: impl FnMut(usize, WallKind, Vec3, Vec3, f64),
+) {
+    die_wall_contacts_of(die, law, bodies, 0..bodies.x.len(), mass_scaling, visit);
+}
+
+/// [`die_wall_contacts`] of the particles `range`, in particle order.
+#[inline]
+fn die_wall_contacts_of(
+    die: &DieGeometry,
+    law: &KelvinVoigt,
+    bodies: &SolverBodies,
+    range: std::ops::Range<usize>,
+    mass_scaling: f64,
     mut visit: impl FnMut(usize, WallKind, Vec3, Vec3, f64),
 ) {
     let k = law.stiffness;
-    for i in 0..bodies.x.len() {
+    for i in range {
         let (x, v, r) = (&bodies.x[i], &bodies.v[i], bodies.r[i]);
         // the dashpot (a square root) only for particles that touch a wall
         let c = || law.damping(bodies.m[i] * mass_scaling);
@@ -1080,26 +1093,87 @@ pub struct WallTally {
 }
 
 /// Add the die wall forces into `f` and return their sums.
+///
+/// With more than one thread and from [`PairBlocks::SPLIT_FROM`] particles, two tasks take half
+/// the particles each, and every particle's three terms of the sums (`scratch`, kept for the
+/// next pass) are added afterwards in particle order: bitwise the sums of one thread.
 pub fn die_wall_forces(
     die: &DieGeometry,
     law: &KelvinVoigt,
     bodies: &SolverBodies,
     f: &mut [Vec3],
     mass_scaling: f64,
+    scratch: &mut Vec<[f64; 3]>,
 ) -> WallTally {
-    let mut t = WallTally::default();
-    die_wall_contacts(die, law, bodies, mass_scaling, |i, wall, _, fv, u| {
-        f[i] += fv;
-        t.contacts += 1;
-        t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
-        match wall {
-            WallKind::Top => {
-                t.top_force -= fv.z;
-                t.top_contacts += 1;
+    let n = bodies.x.len();
+    assert_eq!(f.len(), n, "a force for every particle");
+    if crate::workers::threads() < 2 || n < PairBlocks::SPLIT_FROM {
+        let mut t = WallTally::default();
+        die_wall_contacts(die, law, bodies, mass_scaling, |i, wall, _, fv, u| {
+            f[i] += fv;
+            t.contacts += 1;
+            t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
+            match wall {
+                WallKind::Top => {
+                    t.top_force -= fv.z;
+                    t.top_contacts += 1;
+                }
+                WallKind::Bottom => t.bottom_force += fv.z,
+                WallKind::Die => t.die_force += fv.norm(),
             }
-            WallKind::Bottom => t.bottom_force += fv.z,
-            WallKind::Die => t.die_force += fv.norm(),
-        }
-    });
+        });
+        return t;
+    }
+    if scratch.len() < n {
+        scratch.resize(n, [0.0; 3]);
+    }
+    let terms = &mut scratch[..n];
+    let mid = n / 2;
+    let (f_a, f_b) = f.split_at_mut(mid);
+    let (terms_a, terms_b) = terms.split_at_mut(mid);
+    // the forces of particles first.. into `f` and their terms of the sums into `terms`; the
+    // counts and the largest overlap (which no order changes) as a tally
+    let half = |first: usize, f: &mut [Vec3], terms: &mut [[f64; 3]]| {
+        terms.fill([0.0; 3]);
+        let mut t = WallTally::default();
+        let range = first..first + f.len();
+        die_wall_contacts_of(
+            die,
+            law,
+            bodies,
+            range,
+            mass_scaling,
+            |i, wall, _, fv, u| {
+                f[i - first] += fv;
+                t.contacts += 1;
+                t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
+                let term = &mut terms[i - first];
+                match wall {
+                    WallKind::Top => {
+                        term[0] = fv.z;
+                        t.top_contacts += 1;
+                    }
+                    WallKind::Bottom => term[1] = fv.z,
+                    WallKind::Die => term[2] = fv.norm(),
+                }
+            },
+        );
+        t
+    };
+    let (ta, tb) = rayon::join(|| half(0, f_a, terms_a), || half(mid, f_b, terms_b));
+    let mut t = WallTally {
+        contacts: ta.contacts + tb.contacts,
+        top_contacts: ta.top_contacts + tb.top_contacts,
+        max_relative_overlap: ta.max_relative_overlap.max(tb.max_relative_overlap),
+        ..WallTally::default()
+    };
+    // every particle's terms in particle order; a particle off a wall adds +0 (or subtracts
+    // it), which leaves each sum as it is: they start at +0 and never turn −0, since a
+    // wall force is `max(·, 0)` and the norm is not negative
+    for term in terms.iter() {
+        t.top_force -= term[0];
+        t.bottom_force += term[1];
+        t.die_force += term[2];
+    }
     t
 }
