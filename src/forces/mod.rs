@@ -725,9 +725,10 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     }
 }
 
-/// The share of a split block's pairs that the first task computes, which adds them too (about
-/// the share at which both tasks end together; any share gives the same result).
-const SPLIT_FIRST_SHARE: f64 = 0.42;
+/// The share of a split block's pairs that the first task computes, which adds them too: about
+/// the share at which both tasks end together in the default NiAl run (perf, session 13: with
+/// 0.42 the first task waited 5 % of the run in the join). Any share gives the same result.
+const SPLIT_FIRST_SHARE: f64 = 0.46;
 
 /// Add the pair forces of `rows` to the particles, pair by pair in pair order (`f[i] −= F`,
 /// `f[j] += F`): `out[p − first]` is pair p's force on j. Each row's `f[i]` is carried in a
