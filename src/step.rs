@@ -570,10 +570,16 @@ fn integrate_in<S: Space>(
         (bad.map(|q| first + q), most)
     };
     let (bad, moved) =
-        if crate::workers::threads() > 1 && x.len() >= crate::neighbour::PARALLEL_FROM {
+        if crate::workers::threads() > 1 && x.len() >= crate::neighbour::PairBlocks::SPLIT_FROM {
             use rayon::prelude::*;
-            // in the force loop's blocks, so that a thread updates the particles it summed
-            let size = crate::neighbour::PairBlocks::size_for(x.len());
+            // in the force loop's blocks, so that a thread updates the particles it summed; a
+            // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
+            let n = x.len();
+            let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
+                n.div_ceil(2)
+            } else {
+                crate::neighbour::PairBlocks::size_for(n)
+            };
             x.par_chunks_mut(size)
                 .zip(v.par_chunks_mut(size))
                 .zip(f.par_chunks_mut(size))

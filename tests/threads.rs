@@ -1,5 +1,6 @@
 //! Determinism across thread counts: the parallel force loop gives bitwise the same state as
-//! the serial one (benchmark packing of 10000 particles: ten force-loop blocks, many pairs across them).
+//! the serial one (benchmark packing of 10000 particles: ten force-loop blocks, many pairs across
+//! them; of 1751 particles: one block, which two threads share).
 
 mod common;
 
@@ -9,7 +10,13 @@ use sinterdem::forces::SolverBodies;
 use sinterdem::process::StepMode;
 
 fn state_after(threads: usize, steps: usize) -> Vec<u64> {
-    let path = common::project("pipelines/bench_dense_10000.ron");
+    state_of("pipelines/bench_dense_10000.ron", threads, steps)
+}
+
+/// Positions, velocities and forces of `pipeline`'s first phase after `steps` steps and an
+/// evaluation, as bits.
+fn state_of(pipeline: &str, threads: usize, steps: usize) -> Vec<u64> {
+    let path = common::project(pipeline);
     let loaded = load_pipeline(&path, &[]).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -36,6 +43,15 @@ fn one_and_two_threads_give_bitwise_identical_states() {
     let one = state_after(1, 150);
     let two = state_after(2, 150);
     assert_eq!(one.len(), two.len());
+    assert!(one == two, "the states differ between 1 and 2 threads");
+}
+
+#[test]
+fn two_threads_sharing_the_single_block_of_1751_particles_give_the_one_thread_state() {
+    // one force-loop block, which two threads share (pairs, integration in halves)
+    let one = state_of("pipelines/bench_dense_1751.ron", 1, 300);
+    let two = state_of("pipelines/bench_dense_1751.ron", 2, 300);
+    assert_eq!(one.len(), 9 * 1751);
     assert!(one == two, "the states differ between 1 and 2 threads");
 }
 
