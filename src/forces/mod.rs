@@ -347,10 +347,7 @@ struct PairInput<'a, L, S> {
 struct BlockRun<'a> {
     first: usize,
     count: usize,
-    pairs: &'a [(u32, u32)],
-    state: &'a mut [ContactState],
-    force: &'a mut [f64],
-    sqrt_reduced_mass: &'a [f64],
+    slices: PairSlices<'a>,
     f: &'a mut [Vec3],
     /// Where the run's cross pairs go, in pair order (see [`PairBlocks::slot_place`]).
     places: &'a [u32],
@@ -363,6 +360,30 @@ struct PairSlices<'a> {
     state: &'a mut [ContactState],
     force: &'a mut [f64],
     sqrt_reduced_mass: &'a [f64],
+}
+
+impl<'a> PairSlices<'a> {
+    /// The pairs before `mid`, and those from `mid` on.
+    fn split_at(self, mid: usize) -> (PairSlices<'a>, PairSlices<'a>) {
+        let (pairs_a, pairs_b) = self.pairs.split_at(mid);
+        let (state_a, state_b) = self.state.split_at_mut(mid);
+        let (force_a, force_b) = self.force.split_at_mut(mid);
+        let (rm_a, rm_b) = self.sqrt_reduced_mass.split_at(mid);
+        (
+            PairSlices {
+                pairs: pairs_a,
+                state: state_a,
+                force: force_a,
+                sqrt_reduced_mass: rm_a,
+            },
+            PairSlices {
+                pairs: pairs_b,
+                state: state_b,
+                force: force_b,
+                sqrt_reduced_mass: rm_b,
+            },
+        )
+    }
 }
 
 /// The cross pairs' forces (`PairBlocks::cross_force`), written by the blocks in parallel
@@ -517,8 +538,10 @@ fn block_pass_in<
 >(
     inp: &PairInput<L, S>,
     slices: PairSlices,
-    sink: &mut K,
+    sink: K,
 ) -> PairTally {
+    // a local the loop keeps in registers (the parameter's memory is the caller's)
+    let mut sink = sink;
     let mut t = PairTally::default();
     let PairSlices {
         pairs,
@@ -622,7 +645,7 @@ fn block_pass_in<
 fn block_pass_avx2<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     inp: &PairInput<L, S>,
     slices: PairSlices,
-    sink: &mut K,
+    sink: K,
 ) -> PairTally {
     block_pass_in::<L, S, K, COMMIT, true, false>(inp, slices, sink)
 }
@@ -633,7 +656,7 @@ fn block_pass_avx2<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
 fn block_pass_avx512<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     inp: &PairInput<L, S>,
     slices: PairSlices,
-    sink: &mut K,
+    sink: K,
 ) -> PairTally {
     block_pass_in::<L, S, K, COMMIT, true, true>(inp, slices, sink)
 }
@@ -642,7 +665,7 @@ fn block_pass_avx512<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
 fn block_pass<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     inp: &PairInput<L, S>,
     slices: PairSlices,
-    sink: &mut K,
+    sink: K,
 ) -> PairTally {
     #[cfg(target_arch = "x86_64")]
     match inp.kernel {
@@ -673,12 +696,7 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     f: &mut [Vec3],
     out: &mut Vec<Vec3>,
 ) -> PairTally {
-    let PairSlices {
-        pairs,
-        state,
-        force,
-        sqrt_reduced_mass,
-    } = slices;
+    let pairs = slices.pairs;
     let n = pairs.len();
     let rows = f.len();
     assert!(row_start.len() == rows + 1 && row_start[rows] as usize == n);
@@ -690,33 +708,16 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     let target = (n as f64 * SPLIT_FIRST_SHARE) as usize;
     let split_row = row_start.partition_point(|&s| (s as usize) <= target) - 1;
     let mid = row_start[split_row] as usize;
-    let (pairs_a, pairs_b) = pairs.split_at(mid);
-    let (state_a, state_b) = state.split_at_mut(mid);
-    let (force_a, force_b) = force.split_at_mut(mid);
-    let (rm_a, rm_b) = sqrt_reduced_mass.split_at(mid);
+    let (a, b) = slices.split_at(mid);
     let (out_a, out_b) = out.split_at_mut(mid);
     let (ta, tb) = rayon::join(
         || {
-            let a = PairSlices {
-                pairs: pairs_a,
-                state: state_a,
-                force: force_a,
-                sqrt_reduced_mass: rm_a,
-            };
-            let t = block_pass::<L, S, _, COMMIT>(inp, a, &mut PairForces { out: out_a });
+            let t = block_pass::<L, S, _, COMMIT>(inp, a, PairForces { out: &mut *out_a });
             f.fill(Vec3::zeros());
             scatter_rows(pairs, row_start, out_a, 0, 0..split_row, f);
             t
         },
-        || {
-            let b = PairSlices {
-                pairs: pairs_b,
-                state: state_b,
-                force: force_b,
-                sqrt_reduced_mass: rm_b,
-            };
-            block_pass::<L, S, _, COMMIT>(inp, b, &mut PairForces { out: &mut *out_b })
-        },
+        || block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b }),
     );
     scatter_rows(pairs, row_start, out_b, mid, split_row..rows, f);
     PairTally {
@@ -783,10 +784,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
     if run.count == 1 {
         let BlockRun {
             first,
-            pairs,
-            state,
-            force,
-            sqrt_reduced_mass,
+            slices,
             f,
             places,
             cross,
@@ -794,7 +792,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
         } = run;
         f.fill(Vec3::zeros());
         let base = first * size;
-        let mut sink = BlockSink {
+        let sink = BlockSink {
             f,
             places,
             cross,
@@ -802,13 +800,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
             base,
             end: (base + size).min(n),
         };
-        let slices = PairSlices {
-            pairs,
-            state,
-            force,
-            sqrt_reduced_mass,
-        };
-        return block_pass::<L, S, _, COMMIT>(inp, slices, &mut sink);
+        return block_pass::<L, S, _, COMMIT>(inp, slices, sink);
     }
     // the halves as even in pairs as whole blocks allow (the first block of a periodic box holds
     // the pairs across the box's wrap as well), at least one block each
@@ -834,19 +826,13 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
         blocks.cross_start[run.first] as usize,
         blocks.cross_start[mid] as usize,
     );
-    let (pairs_a, pairs_b) = run.pairs.split_at(pm);
-    let (state_a, state_b) = run.state.split_at_mut(pm);
-    let (force_a, force_b) = run.force.split_at_mut(pm);
-    let (rm_a, rm_b) = run.sqrt_reduced_mass.split_at(pm);
+    let (slices_a, slices_b) = run.slices.split_at(pm);
     let (f_a, f_b) = run.f.split_at_mut(half * size);
     let (places_a, places_b) = run.places.split_at(cm - c0);
     let a = BlockRun {
         first: run.first,
         count: half,
-        pairs: pairs_a,
-        state: state_a,
-        force: force_a,
-        sqrt_reduced_mass: rm_a,
+        slices: slices_a,
         f: f_a,
         places: places_a,
         cross: run.cross,
@@ -854,10 +840,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
     let b = BlockRun {
         first: mid,
         count: run.count - half,
-        pairs: pairs_b,
-        state: state_b,
-        force: force_b,
-        sqrt_reduced_mass: rm_b,
+        slices: slices_b,
         f: f_b,
         places: places_b,
         cross: run.cross,
@@ -939,13 +922,13 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     let mut cross = std::mem::take(&mut blocks.cross_force);
     let count = blocks.pair_start.len() - 1;
     let parallel = crate::workers::threads() > 1 && count > 1;
+    let slices = PairSlices {
+        pairs,
+        state,
+        force,
+        sqrt_reduced_mass,
+    };
     if count == 1 && crate::workers::threads() > 1 && n >= PairBlocks::SPLIT_FROM {
-        let slices = PairSlices {
-            pairs,
-            state,
-            force,
-            sqrt_reduced_mass,
-        };
         blocks.cross_force = cross;
         let mut out = std::mem::take(&mut blocks.pair_force);
         let tally = split_block::<L, S, COMMIT>(&inp, slices, row_start, f, &mut out);
@@ -956,10 +939,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     let run = BlockRun {
         first: 0,
         count,
-        pairs,
-        state,
-        force,
-        sqrt_reduced_mass,
+        slices,
         f,
         places: &blocks.slot_place,
         cross: CrossOut {
