@@ -569,28 +569,27 @@ fn integrate_in<S: Space>(
         let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
-    let (bad, moved) =
-        if crate::workers::threads() > 1 && x.len() >= crate::neighbour::PairBlocks::SPLIT_FROM {
-            use rayon::prelude::*;
-            // in the force loop's blocks, so that a thread updates the particles it summed; a
-            // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
-            let n = x.len();
-            let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
-                n.div_ceil(2)
-            } else {
-                crate::neighbour::PairBlocks::size_for(n)
-            };
-            x.par_chunks_mut(size)
-                .zip(v.par_chunks_mut(size))
-                .zip(f.par_chunks_mut(size))
-                .zip(m.par_chunks(size))
-                .enumerate()
-                .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
-                // rayon keeps the chunks' order in a reduction: the first non-finite one wins
-                .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
+    let (bad, moved) = if crate::workers::shares_one_block(x.len()) {
+        use rayon::prelude::*;
+        // in the force loop's blocks, so that a thread updates the particles it summed; a
+        // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
+        let n = x.len();
+        let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
+            n.div_ceil(2)
         } else {
-            run(0, x, v, f, m)
+            crate::neighbour::PairBlocks::size_for(n)
         };
+        x.par_chunks_mut(size)
+            .zip(v.par_chunks_mut(size))
+            .zip(f.par_chunks_mut(size))
+            .zip(m.par_chunks(size))
+            .enumerate()
+            .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
+            // rayon keeps the chunks' order in a reduction: the first non-finite one wins
+            .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
+    } else {
+        run(0, x, v, f, m)
+    };
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
 }

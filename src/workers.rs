@@ -22,6 +22,14 @@ pub fn threads() -> usize {
     rayon::current_num_threads().min(LIMIT.load(Ordering::Relaxed))
 }
 
+/// Whether two threads share the work of a single force-loop block of `particles` (its pairs,
+/// the die wall pass, the integration): with more than one thread, from
+/// [`PairBlocks::SPLIT_FROM`] particles. Every stage that shares it asks here, so that they and
+/// the pollers of [`KeepWarm`] agree.
+pub fn shares_one_block(particles: usize) -> bool {
+    threads() > 1 && particles >= PairBlocks::SPLIT_FROM
+}
+
 /// While alive, the steps use at most this many of the pool's threads (the others sleep): the
 /// thread comparison of `sinterdem bench` times several counts on one pool in turn. It is one
 /// setting for the process; the previous one returns when the guard is dropped.
@@ -52,13 +60,14 @@ pub struct KeepWarm {
 
 impl KeepWarm {
     /// Start polling on the current pool's other workers for a run of steps of `particles`;
-    /// `None` with one thread, or below [`PairBlocks::SPLIT_FROM`] particles, where the force
-    /// loop runs on one thread and the pollers would only compete with it.
+    /// `None` unless two threads share the force loop ([`shares_one_block`]: with one thread,
+    /// or below [`PairBlocks::SPLIT_FROM`] particles, the pollers would only compete with the
+    /// working thread).
     pub fn start(particles: usize) -> Option<Self> {
-        let threads = threads();
-        if threads < 2 || particles < PairBlocks::SPLIT_FROM {
+        if !shares_one_block(particles) {
             return None;
         }
+        let threads = threads();
         let stop = Arc::new(AtomicBool::new(false));
         let origin = rayon::current_thread_index();
         for _ in 0..threads - 1 {

@@ -55,6 +55,16 @@ pub struct PairTally {
     pub max_relative_overlap: f64,
 }
 
+impl PairTally {
+    /// The tally of two parts of a pass (no order changes a count or a maximum).
+    fn merge(self, other: PairTally) -> PairTally {
+        PairTally {
+            contacts: self.contacts + other.contacts,
+            max_relative_overlap: self.max_relative_overlap.max(other.max_relative_overlap),
+        }
+    }
+}
+
 /// Which implementation computes the pair loop's geometry. All give bitwise the same
 /// results (test `vector_and_scalar_pair_loops_agree_bitwise`), so the choice changes only the
 /// speed: [`PairKernel::detect`] takes the one measured fastest on this machine.
@@ -720,10 +730,7 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
         || block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b }),
     );
     scatter_rows(pairs, row_start, out_b, mid, split_row..rows, f);
-    PairTally {
-        contacts: ta.contacts + tb.contacts,
-        max_relative_overlap: ta.max_relative_overlap.max(tb.max_relative_overlap),
-    }
+    ta.merge(tb)
 }
 
 /// The share of a split block's pairs that the first task computes, which adds them too: about
@@ -856,10 +863,7 @@ fn block_runs<L: ContactLaw, S: Space, const COMMIT: bool>(
             block_runs::<L, S, COMMIT>(inp, blocks, n, b, false),
         )
     };
-    PairTally {
-        contacts: ta.contacts + tb.contacts,
-        max_relative_overlap: ta.max_relative_overlap.max(tb.max_relative_overlap),
-    }
+    ta.merge(tb)
 }
 
 /// Particle–particle forces of every candidate pair, written into `f` (its previous contents
@@ -928,7 +932,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         force,
         sqrt_reduced_mass,
     };
-    if count == 1 && crate::workers::threads() > 1 && n >= PairBlocks::SPLIT_FROM {
+    if count == 1 && crate::workers::shares_one_block(n) {
         blocks.cross_force = cross;
         let mut out = std::mem::take(&mut blocks.pair_force);
         let tally = split_block::<L, S, COMMIT>(&inp, slices, row_start, f, &mut out);
@@ -1073,6 +1077,38 @@ pub struct WallTally {
     pub max_relative_overlap: f64,
 }
 
+/// The die wall pass of the particles `first..first + f.len()`: their forces added into `f`,
+/// each wall force given to `term` (the particle's place in `f`, the wall, the force), and the
+/// counts and the largest overlap (which no order changes) as a tally without sums.
+#[inline(always)]
+fn wall_pass(
+    die: &DieGeometry,
+    law: &KelvinVoigt,
+    bodies: &SolverBodies,
+    mass_scaling: f64,
+    first: usize,
+    f: &mut [Vec3],
+    mut term: impl FnMut(usize, WallKind, Vec3),
+) -> WallTally {
+    let mut t = WallTally::default();
+    let range = first..first + f.len();
+    die_wall_contacts_of(
+        die,
+        law,
+        bodies,
+        range,
+        mass_scaling,
+        |i, wall, _, fv, u| {
+            f[i - first] += fv;
+            t.contacts += 1;
+            t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
+            t.top_contacts += (wall == WallKind::Top) as usize;
+            term(i - first, wall, fv);
+        },
+    );
+    t
+}
+
 /// Add the die wall forces into `f` and return their sums.
 ///
 /// With more than one thread and from [`PairBlocks::SPLIT_FROM`] particles, two tasks take half
@@ -1088,22 +1124,27 @@ pub fn die_wall_forces(
 ) -> WallTally {
     let n = bodies.x.len();
     assert_eq!(f.len(), n, "a force for every particle");
-    if crate::workers::threads() < 2 || n < PairBlocks::SPLIT_FROM {
-        let mut t = WallTally::default();
-        die_wall_contacts(die, law, bodies, mass_scaling, |i, wall, _, fv, u| {
-            f[i] += fv;
-            t.contacts += 1;
-            t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
-            match wall {
-                WallKind::Top => {
-                    t.top_force -= fv.z;
-                    t.top_contacts += 1;
-                }
-                WallKind::Bottom => t.bottom_force += fv.z,
-                WallKind::Die => t.die_force += fv.norm(),
-            }
-        });
-        return t;
+    if !crate::workers::shares_one_block(n) {
+        let (mut top, mut bottom, mut die_force) = (0.0, 0.0, 0.0);
+        let t = wall_pass(
+            die,
+            law,
+            bodies,
+            mass_scaling,
+            0,
+            f,
+            |_, wall, fv| match wall {
+                WallKind::Top => top -= fv.z,
+                WallKind::Bottom => bottom += fv.z,
+                WallKind::Die => die_force += fv.norm(),
+            },
+        );
+        return WallTally {
+            top_force: top,
+            bottom_force: bottom,
+            die_force,
+            ..t
+        };
     }
     if scratch.len() < n {
         scratch.resize(n, [0.0; 3]);
@@ -1112,34 +1153,22 @@ pub fn die_wall_forces(
     let mid = n / 2;
     let (f_a, f_b) = f.split_at_mut(mid);
     let (terms_a, terms_b) = terms.split_at_mut(mid);
-    // the forces of particles first.. into `f` and their terms of the sums into `terms`; the
-    // counts and the largest overlap (which no order changes) as a tally
+    // each half's terms of the sums by particle (0 for a wall not touched)
     let half = |first: usize, f: &mut [Vec3], terms: &mut [[f64; 3]]| {
         terms.fill([0.0; 3]);
-        let mut t = WallTally::default();
-        let range = first..first + f.len();
-        die_wall_contacts_of(
+        wall_pass(
             die,
             law,
             bodies,
-            range,
             mass_scaling,
-            |i, wall, _, fv, u| {
-                f[i - first] += fv;
-                t.contacts += 1;
-                t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
-                let term = &mut terms[i - first];
-                match wall {
-                    WallKind::Top => {
-                        term[0] = fv.z;
-                        t.top_contacts += 1;
-                    }
-                    WallKind::Bottom => term[1] = fv.z,
-                    WallKind::Die => term[2] = fv.norm(),
-                }
+            first,
+            f,
+            |k, wall, fv| match wall {
+                WallKind::Top => terms[k][0] = fv.z,
+                WallKind::Bottom => terms[k][1] = fv.z,
+                WallKind::Die => terms[k][2] = fv.norm(),
             },
-        );
-        t
+        )
     };
     let (ta, tb) = rayon::join(|| half(0, f_a, terms_a), || half(mid, f_b, terms_b));
     let mut t = WallTally {
