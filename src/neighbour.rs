@@ -1057,6 +1057,11 @@ impl ContactList {
         }
         bl.cross_force.clear();
         bl.cross_force.resize(slots, Vec3::zeros());
+        if count == 1 && n >= PairBlocks::SPLIT_FROM {
+            bl.split.build(pairs, rows);
+        } else {
+            bl.split.build(&[], &[]);
+        }
         bl.built_for = Some(n);
     }
 }
@@ -1091,6 +1096,8 @@ pub struct PairBlocks {
     /// Force on j of each pair, N, when the force loop splits a single block between threads
     /// (scratch, see [`PairBlocks::SPLIT_FROM`]).
     pub pair_force: Vec<Vec3>,
+    /// Where two threads split a single block (see [`PairBlocks::SPLIT_FROM`]).
+    pub split: crate::forces::SplitRows,
     cursor: Vec<u32>,
 }
 

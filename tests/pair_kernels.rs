@@ -10,7 +10,7 @@ use sinterdem::config::Material;
 use sinterdem::contact::kelvin_voigt::KelvinVoigt;
 use sinterdem::contact::sintering::Sintering;
 use sinterdem::contact::{ContactLaw, LawContext};
-use sinterdem::forces::{PairKernel, PairStep, PairTally, SolverBodies, pair_forces};
+use sinterdem::forces::{PairKernel, PairStep, PairTally, SolverBodies, SplitRows, pair_forces};
 use sinterdem::math::Vec3;
 use sinterdem::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
 
@@ -60,7 +60,20 @@ fn run<L: ContactLaw, S: Space, const COMMIT: bool>(
     kernel: PairKernel,
     history: bool,
 ) -> (Vec<Vec3>, ContactList, PairTally) {
+    run_split::<L, S, COMMIT>(law, space, n, kernel, history, SplitRows::default().share)
+}
+
+/// [`run`], with `share` of the pairs for the first of two threads that split a single block.
+fn run_split<L: ContactLaw, S: Space, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    n: usize,
+    kernel: PairKernel,
+    history: bool,
+    share: f64,
+) -> (Vec<Vec3>, ContactList, PairTally) {
     let (bodies, mut list, _) = packing(n);
+    list.blocks.split.share = share;
     let mut f = vec![Vec3::zeros(); bodies.x.len()];
     let step = PairStep {
         mass_scaling: 3.0,
@@ -224,31 +237,42 @@ fn run_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     law: &L,
     space: &S,
     kernel: PairKernel,
+    share: f64,
 ) -> (Vec<Vec3>, ContactList, PairTally) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    pool.install(|| run::<L, S, COMMIT>(law, space, 1751, kernel, true))
+    pool.install(|| run_split::<L, S, COMMIT>(law, space, 1751, kernel, true, share))
 }
 
 /// One thread against two on the 1751-particle packing, whose force loop is one block: two
-/// threads share its pairs (`PairBlocks::SPLIT_FROM`).
+/// threads share its pairs (`PairBlocks::SPLIT_FROM`), split at a fifth, half and four fifths
+/// of the pairs (the split moves with the tasks' times; any split gives the same result).
 fn split_agrees<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     law: &L,
     space: &S,
     what: &str,
 ) {
     for kernel in PairKernel::available() {
-        let one = run_on::<L, S, COMMIT>(1, law, space, kernel);
-        let two = run_on::<L, S, COMMIT>(2, law, space, kernel);
-        let what = format!("{what}, {kernel:?}");
-        assert!(
-            one.1.blocks.pair_force.is_empty()
-                && two.1.blocks.pair_force.len() >= two.1.pairs.len(),
-            "{what}: two threads split the block, one does not"
-        );
-        same(1751, &what, true, one, two);
+        let mut rows = Vec::new();
+        for share in [0.2, 0.5, 0.8] {
+            let one = run_on::<L, S, COMMIT>(1, law, space, kernel, share);
+            let two = run_on::<L, S, COMMIT>(2, law, space, kernel, share);
+            let what = format!("{what}, {kernel:?}, split at {share} of the pairs");
+            assert!(
+                one.1.blocks.pair_force.is_empty()
+                    && two.1.blocks.pair_force.len() >= two.1.pairs.len(),
+                "{what}: two threads split the block, one does not"
+            );
+            assert!(
+                !two.1.blocks.split.crossing.is_empty(),
+                "{what}: pairs cross the split"
+            );
+            rows.push(two.1.blocks.split.row);
+            same(1751, &what, true, one, two);
+        }
+        assert!(rows[0] < rows[1] && rows[1] < rows[2], "splits at {rows:?}");
     }
 }
 
@@ -260,6 +284,72 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
     split_agrees::<_, _, false>(&kv, &FreeSpace, "compaction, free space, evaluating");
     split_agrees::<_, _, false>(&sint, &periodic, "sintering, periodic, evaluating");
     split_agrees::<_, _, true>(&sint, &FreeSpace, "sintering, free space, committing");
+}
+
+/// Rows of `count` pairs `(i, i + 1 + k · 7 mod (n − i))`, sorted by j, and their row index.
+fn rows_of(n: usize) -> (Vec<(u32, u32)>, Vec<u32>) {
+    let (mut pairs, mut start) = (Vec::new(), vec![0u32]);
+    for i in 0..n {
+        let mut row: Vec<u32> = (0..(i % 4) as u32)
+            .map(|k| (i as u32 + 1 + (k * 7 + i as u32) % 40).min(n as u32 - 1))
+            .filter(|&j| j > i as u32)
+            .collect();
+        row.sort_unstable();
+        row.dedup();
+        pairs.extend(row.into_iter().map(|j| (i as u32, j)));
+        start.push(pairs.len() as u32);
+    }
+    (pairs, start)
+}
+
+#[test]
+fn the_crossing_pairs_of_a_split_are_the_first_rows_pairs_reaching_past_it_in_pair_order() {
+    let (pairs, start) = rows_of(400);
+    let mut split = SplitRows::default();
+    split.build(&pairs, &start);
+    let row = split.row;
+    let done = start[row] as usize;
+    assert!(
+        done <= pairs.len() / 2 && start[row + 1] as usize > pairs.len() / 2,
+        "the split row {row} holds the middle pair"
+    );
+    let expected: Vec<u32> = (0..done as u32)
+        .filter(|&p| pairs[p as usize].1 as usize >= row)
+        .collect();
+    assert!(expected.len() > 10, "the rows reach past the split");
+    assert_eq!(split.crossing, expected);
+}
+
+#[test]
+fn the_split_moves_to_where_both_threads_compute_equally_long() {
+    let (pairs, start) = rows_of(3000);
+    let mut split = SplitRows::default();
+    split.build(&pairs, &start);
+    // the first task's pairs cost twice the second's: both take as long at a third
+    let unit = std::time::Duration::from_nanos(10);
+    for _ in 0..40 * 64 {
+        let first = start[split.row];
+        let second = pairs.len() as u32 - first;
+        split.timed(unit * 2 * first, unit * second, &pairs, &start);
+        let done = start[split.row] as usize;
+        assert!(
+            split
+                .crossing
+                .iter()
+                .all(|&p| (p as usize) < done && pairs[p as usize].1 as usize >= split.row),
+            "the crossing pairs follow the split"
+        );
+    }
+    assert!(
+        (split.share - 1.0 / 3.0).abs() < 0.01,
+        "share {} (a third)",
+        split.share
+    );
+    let taken = start[split.row] as f64 / pairs.len() as f64;
+    assert!(
+        (taken - 1.0 / 3.0).abs() < 0.01,
+        "the split row holds {taken} of the pairs"
+    );
 }
 
 #[test]

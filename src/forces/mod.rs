@@ -692,20 +692,29 @@ fn block_pass<L: ContactLaw, S: Space, K: PairSink, const COMMIT: bool>(
     block_pass_in::<L, S, K, COMMIT, false, false>(inp, slices, sink)
 }
 
-/// The only block's pass split between two rayon tasks at a row, each pair's force on j kept in
-/// `out` by pair and added to the particles in pair order afterwards ([`scatter_rows`]): the
-/// first task adds its rows' forces while the second still computes the rest, and the rest are
-/// added after the join. Every particle's force gets the same terms in the same order as in one
-/// pass into a [`BlockSink`], so the result is bitwise the same whatever the thread count. For
-/// a single block with more than one thread (`PairBlocks::SPLIT_FROM`), which the blocks
-/// cannot share.
+/// The only block's pass split between two rayon tasks at a row `s`, each pair's force on j
+/// kept in `out` by pair and added to the particles in pair order ([`scatter_rows`]). Every
+/// particle's force gets the same terms in the same order as in one pass into a
+/// [`BlockSink`], so the result is bitwise the same whatever the thread count:
+/// - a particle below `s` gets terms only from the rows before `s` (a pair's j is above its
+///   row): the first task computes those rows and adds them, all but their pairs with j ≥ s;
+/// - a particle from `s` on gets first the terms of those *crossing* pairs (rows before `s`,
+///   in row order; rows are sorted by j, so they are each row's last pairs), then those of the
+///   rows from `s` on: the second task computes its rows, waits until the first has computed
+///   its own (a flag; the first is usually done by then), adds the crossing pairs and then its
+///   rows.
+///
+/// The two tasks write disjoint particles, so the adding runs on both threads. For a single
+/// block with more than one thread (`PairBlocks::SPLIT_FROM`), which the blocks cannot share.
 fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     inp: &PairInput<L, S>,
     slices: PairSlices,
     row_start: &[u32],
     f: &mut [Vec3],
     out: &mut Vec<Vec3>,
+    split: &mut SplitRows,
 ) -> PairTally {
+    use std::sync::atomic::{AtomicBool, Ordering};
     let pairs = slices.pairs;
     let n = pairs.len();
     let rows = f.len();
@@ -714,34 +723,192 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
         out.resize(n, Vec3::zeros());
     }
     let out = &mut out[..n];
-    // the first task computes its share and adds it; the second computes the rest
-    let target = (n as f64 * SPLIT_FIRST_SHARE) as usize;
-    let split_row = row_start.partition_point(|&s| (s as usize) <= target) - 1;
+    let split_row = split.row;
+    assert!(split_row <= rows);
     let mid = row_start[split_row] as usize;
     let (a, b) = slices.split_at(mid);
     let (out_a, out_b) = out.split_at_mut(mid);
-    let (ta, tb) = rayon::join(
+    let (f_a, f_b) = f.split_at_mut(split_row);
+    // the first task's pair forces, which the second reads once `computed` is set
+    let shared_a = SharedForces {
+        ptr: out_a.as_mut_ptr(),
+        len: out_a.len(),
+    };
+    let computed = AtomicBool::new(false);
+    let crossing_pairs = &split.crossing;
+    let start = std::time::Instant::now();
+    let ((ta, time_a), (tb, time_b)) = rayon::join(
         || {
-            let t = block_pass::<L, S, _, COMMIT>(inp, a, PairForces { out: &mut *out_a });
-            f.fill(Vec3::zeros());
-            scatter_rows(pairs, row_start, out_a, 0, 0..split_row, f);
-            t
+            // SAFETY: the only writer of the first task's pair forces, before `computed`
+            let own = unsafe { shared_a.slice_mut() };
+            let t = block_pass::<L, S, _, COMMIT>(inp, a, PairForces { out: &mut *own });
+            computed.store(true, Ordering::Release);
+            let time = start.elapsed();
+            // SAFETY: from here on the pair forces are only read, here and by the second task
+            let own = unsafe { shared_a.slice() };
+            f_a.fill(Vec3::zeros());
+            scatter_rows(pairs, row_start, own, 0, 0..split_row, 0, f_a);
+            (t, time)
         },
-        || block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b }),
+        || {
+            let t = block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b });
+            let time = start.elapsed();
+            while !computed.load(Ordering::Acquire) {
+                std::hint::spin_loop();
+            }
+            // SAFETY: the first task wrote its pair forces before setting `computed` (the
+            // acquire above sees them) and only reads them now
+            let crossing = unsafe { shared_a.slice() };
+            f_b.fill(Vec3::zeros());
+            for &p in crossing_pairs {
+                let p = p as usize;
+                f_b[pairs[p].1 as usize - split_row] += crossing[p];
+            }
+            scatter_rows(
+                pairs,
+                row_start,
+                out_b,
+                mid,
+                split_row..rows,
+                split_row,
+                f_b,
+            );
+            (t, time)
+        },
     );
-    scatter_rows(pairs, row_start, out_b, mid, split_row..rows, f);
+    split.timed(time_a, time_b, pairs, row_start);
     ta.merge(tb)
 }
 
-/// The share of a split block's pairs that the first task computes, which adds them too: about
-/// the share at which both tasks end together in the default NiAl run (perf, session 13: with
-/// 0.42 the first task waited 5 % of the run in the join). Any share gives the same result.
-const SPLIT_FIRST_SHARE: f64 = 0.46;
+/// The first task's pair forces in [`split_block`], written by it and then read by both tasks.
+#[derive(Clone, Copy)]
+struct SharedForces {
+    ptr: *mut Vec3,
+    len: usize,
+}
+
+// SAFETY: the tasks of `split_block` access the forces as its flag orders (one writer first,
+// then readers only)
+unsafe impl Send for SharedForces {}
+unsafe impl Sync for SharedForces {}
+
+impl SharedForces {
+    /// # Safety
+    /// No other access while the slice lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn slice_mut(&self) -> &mut [Vec3] {
+        // SAFETY: as the caller guarantees; ptr and len come from one live slice
+        unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
+    }
+
+    /// # Safety
+    /// No writer while the slice lives.
+    unsafe fn slice(&self) -> &[Vec3] {
+        // SAFETY: as the caller guarantees
+        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
+    }
+}
+
+/// Where [`split_block`] splits a single block, and the crossing pairs — those of the rows
+/// before the split with j at or above it — in pair order (built with the blocks, once per
+/// rebuild of the list). The split moves towards the share of the pairs at which both tasks
+/// finish computing together: the second adds its rows only after the first has computed, and
+/// the cost of a pair differs between the two halves of a scene and between the laws. Any
+/// split gives the same result; only the time waited depends on it.
+#[derive(Debug, Clone)]
+pub struct SplitRows {
+    /// The first row of the second task.
+    pub row: usize,
+    /// The crossing pairs, by index, in pair order.
+    pub crossing: Vec<u32>,
+    /// The share of the pairs the first task is to compute.
+    pub share: f64,
+    /// The two tasks' computing times (s) since the share last moved, and the splits timed.
+    timed: [f64; 2],
+    splits: u32,
+}
+
+impl Default for SplitRows {
+    fn default() -> Self {
+        SplitRows {
+            row: 0,
+            crossing: Vec::new(),
+            share: 0.5,
+            timed: [0.0; 2],
+            splits: 0,
+        }
+    }
+}
+
+impl SplitRows {
+    /// Splits timed before the share moves: the sum over many steps, so that a step the host
+    /// slowed for one task moves it little.
+    const TIMED: u32 = 64;
+
+    /// Split the rows `row_start` (pair p lies in row i when `row_start[i] ≤ p <
+    /// row_start[i + 1]`) of `pairs` (keeping the list's room).
+    pub fn build(&mut self, pairs: &[(u32, u32)], row_start: &[u32]) {
+        self.crossing.clear();
+        self.row = 0;
+        let rows = row_start.len().saturating_sub(1);
+        if rows == 0 {
+            return;
+        }
+        let target = (pairs.len() as f64 * self.share) as usize;
+        self.row = row_start.partition_point(|&s| (s as usize) <= target) - 1;
+        let limit = self.row as u32;
+        for h in 0..self.row {
+            let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
+            // rows are sorted by j: a row's crossing pairs are its last
+            if a < b && pairs[b - 1].1 >= limit {
+                let from = a + pairs[a..b].partition_point(|q| q.1 < limit);
+                self.crossing.extend(from as u32..b as u32);
+            }
+        }
+    }
+
+    /// Count a split of `pairs` whose tasks computed for `a` and `b` (from the start of the
+    /// join); every [`SplitRows::TIMED`] splits move the share halfway to where both would
+    /// have taken the same time (by each task's time per pair), within 0.2–0.8, and split
+    /// again if the row moves.
+    pub fn timed(
+        &mut self,
+        a: std::time::Duration,
+        b: std::time::Duration,
+        pairs: &[(u32, u32)],
+        row_start: &[u32],
+    ) {
+        self.timed[0] += a.as_secs_f64();
+        self.timed[1] += b.as_secs_f64();
+        self.splits += 1;
+        if self.splits < Self::TIMED {
+            return;
+        }
+        let [ta, tb] = std::mem::take(&mut self.timed);
+        self.splits = 0;
+        let n = pairs.len();
+        let taken = row_start
+            .get(self.row)
+            .map_or(0.0, |&m| m as f64 / n.max(1) as f64);
+        if !(taken > 0.0 && taken < 1.0 && ta > 0.0 && tb > 0.0) {
+            return;
+        }
+        let (per_a, per_b) = (ta / taken, tb / (1.0 - taken));
+        let even = per_b / (per_a + per_b);
+        self.share = (self.share + 0.5 * (even - self.share)).clamp(0.2, 0.8);
+        let target = (n as f64 * self.share) as usize;
+        if row_start.partition_point(|&s| (s as usize) <= target) - 1 != self.row {
+            self.build(pairs, row_start);
+        }
+    }
+}
 
 /// Add the pair forces of `rows` to the particles, pair by pair in pair order (`f[i] −= F`,
-/// `f[j] += F`): `out[p − first]` is pair p's force on j. Each row's `f[i]` is carried in a
-/// register through the row, the same subtractions in the same order (the pairs that add to
-/// `f[i]` as their j all lie in earlier rows).
+/// `f[j] += F`): `out[p − first]` is pair p's force on j, `f[k − base]` particle k's force,
+/// and the pairs whose j lies past `f` (crossing to the particles of the other task of
+/// [`split_block`]) are left out of the adding to j. Each row's `f[i]` is carried in a register
+/// through the row, the same subtractions in the same order (the pairs that add to `f[i]` as
+/// their j all lie in earlier rows).
 #[inline(always)]
 fn scatter_rows(
     pairs: &[(u32, u32)],
@@ -749,9 +916,11 @@ fn scatter_rows(
     out: &[Vec3],
     first: usize,
     rows: std::ops::Range<usize>,
+    base: usize,
     f: &mut [Vec3],
 ) {
-    assert!(rows.end < row_start.len() && rows.end <= f.len());
+    let end = base + f.len();
+    assert!(rows.end < row_start.len() && rows.start >= base && rows.end <= end);
     assert!(
         rows.is_empty()
             || (row_start[rows.start] as usize >= first
@@ -759,22 +928,23 @@ fn scatter_rows(
                 && row_start[rows.end] as usize <= pairs.len())
     );
     for i in rows {
-        // SAFETY: i < rows.end ≤ f.len(); the row's pairs lie within `pairs` and `out` (checked
-        // above: rows are increasing); every j is below f.len() (the list was built for it,
-        // checked by `pair_forces`)
+        // SAFETY: base ≤ i < rows.end ≤ end; the row's pairs lie within `pairs` and `out`
+        // (checked above: rows are increasing); j > i ≥ base, and j < end is checked
         unsafe {
             let (a, b) = (
                 *row_start.get_unchecked(i) as usize,
                 *row_start.get_unchecked(i + 1) as usize,
             );
-            let mut acc = *f.get_unchecked(i);
+            let mut acc = *f.get_unchecked(i - base);
             for p in a..b {
                 let fv = *out.get_unchecked(p - first);
                 let j = pairs.get_unchecked(p).1 as usize;
                 acc -= fv;
-                *f.get_unchecked_mut(j) += fv;
+                if j < end {
+                    *f.get_unchecked_mut(j - base) += fv;
+                }
             }
-            *f.get_unchecked_mut(i) = acc;
+            *f.get_unchecked_mut(i - base) = acc;
         }
     }
 }
@@ -935,7 +1105,8 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     if count == 1 && crate::workers::shares_one_block(n) {
         blocks.cross_force = cross;
         let mut out = std::mem::take(&mut blocks.pair_force);
-        let tally = split_block::<L, S, COMMIT>(&inp, slices, row_start, f, &mut out);
+        let tally =
+            split_block::<L, S, COMMIT>(&inp, slices, row_start, f, &mut out, &mut blocks.split);
         blocks.pair_force = out;
         blocks.pending = false;
         return tally;
