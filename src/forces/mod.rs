@@ -361,7 +361,7 @@ struct BlockRun<'a> {
     f: &'a mut [Vec3],
     /// Where the run's cross pairs go, in pair order (see [`PairBlocks::slot_place`]).
     places: &'a [u32],
-    cross: CrossOut,
+    cross: SharedForces,
 }
 
 /// The pair arrays of one pass: a block's rows, or a part of them.
@@ -396,19 +396,39 @@ impl<'a> PairSlices<'a> {
     }
 }
 
-/// The cross pairs' forces (`PairBlocks::cross_force`), written by the blocks in parallel
-/// through a raw pointer: every place is written by exactly one cross pair, since the block
-/// index's `slot_place` is a permutation of the places, so no two tasks touch one element.
+/// An array of forces that parallel tasks share through a raw pointer, in one of two ways:
+/// - the cross pairs' forces (`PairBlocks::cross_force`), written by the blocks in parallel:
+///   every place is written by exactly one cross pair, since the block index's `slot_place` is
+///   a permutation of the places, so no two tasks touch one element, and the array is read only
+///   after they have joined;
+/// - the first task's pair forces in [`split_block`], written by it alone and then, once its
+///   flag says so, only read, by both tasks.
 #[derive(Clone, Copy)]
-struct CrossOut {
+struct SharedForces {
     ptr: *mut Vec3,
     len: usize,
 }
 
-// SAFETY: the tasks that share a `CrossOut` write disjoint elements (see above), and the array
-// is read only after they have joined
-unsafe impl Send for CrossOut {}
-unsafe impl Sync for CrossOut {}
+// SAFETY: the tasks that share a `SharedForces` access it in one of the two ways above
+unsafe impl Send for SharedForces {}
+unsafe impl Sync for SharedForces {}
+
+impl SharedForces {
+    /// # Safety
+    /// No other access while the slice lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn slice_mut(&self) -> &mut [Vec3] {
+        // SAFETY: as the caller guarantees; ptr and len come from one live slice
+        unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
+    }
+
+    /// # Safety
+    /// No writer while the slice lives.
+    unsafe fn slice(&self) -> &[Vec3] {
+        // SAFETY: as the caller guarantees
+        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
+    }
+}
 
 /// Where a pass's pair forces go, pair by pair in pair order.
 trait PairSink {
@@ -421,7 +441,7 @@ trait PairSink {
 struct BlockSink<'a> {
     f: &'a mut [Vec3],
     places: &'a [u32],
-    cross: CrossOut,
+    cross: SharedForces,
     next_cross: usize,
     base: usize,
     end: usize,
@@ -432,7 +452,7 @@ impl PairSink for BlockSink<'_> {
     fn add(&mut self, _p: usize, i: usize, j: usize, fv: Vec3) {
         // SAFETY: i lies in the block (its rows) and j > i; j < end is in it too; the block
         // index gave every pair with j ≥ end a slot, whose place is below the array's length
-        // and written by this pair only (see `CrossOut`)
+        // and written by this pair only (see `SharedForces`)
         unsafe {
             *self.f.get_unchecked_mut(i - self.base) -= fv;
             if j < self.end {
@@ -780,35 +800,6 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     ta.merge(tb)
 }
 
-/// The first task's pair forces in [`split_block`], written by it and then read by both tasks.
-#[derive(Clone, Copy)]
-struct SharedForces {
-    ptr: *mut Vec3,
-    len: usize,
-}
-
-// SAFETY: the tasks of `split_block` access the forces as its flag orders (one writer first,
-// then readers only)
-unsafe impl Send for SharedForces {}
-unsafe impl Sync for SharedForces {}
-
-impl SharedForces {
-    /// # Safety
-    /// No other access while the slice lives.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn slice_mut(&self) -> &mut [Vec3] {
-        // SAFETY: as the caller guarantees; ptr and len come from one live slice
-        unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
-    }
-
-    /// # Safety
-    /// No writer while the slice lives.
-    unsafe fn slice(&self) -> &[Vec3] {
-        // SAFETY: as the caller guarantees
-        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
-    }
-}
-
 /// Where [`split_block`] splits a single block, and the crossing pairs — those of the rows
 /// before the split with j at or above it — in pair order (built with the blocks, once per
 /// rebuild of the list). The split moves towards the share of the pairs at which both tasks
@@ -1117,7 +1108,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         slices,
         f,
         places: &blocks.slot_place,
-        cross: CrossOut {
+        cross: SharedForces {
             ptr: cross.as_mut_ptr(),
             len: cross.len(),
         },
