@@ -773,8 +773,16 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
         || {
             let t = block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b });
             let time = start.elapsed();
+            // spin briefly (the first task is usually done), then yield: with more threads
+            // than cores the first task's thread may be waiting for this one's core
+            let mut spins = 0u32;
             while !computed.load(Ordering::Acquire) {
-                std::hint::spin_loop();
+                if spins < 4096 {
+                    spins += 1;
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
             }
             // SAFETY: the first task wrote its pair forces before setting `computed` (the
             // acquire above sees them) and only reads them now
