@@ -55,6 +55,16 @@ fn two_threads_sharing_the_single_block_of_1751_particles_give_the_one_thread_st
     assert!(one == two, "the states differ between 1 and 2 threads");
 }
 
+#[test]
+fn four_threads_on_the_single_block_of_1751_particles_give_the_one_thread_state() {
+    // two of them split the block (its split moves with their times every 64 steps), the
+    // others poll; on a 2-core machine the threads outnumber the cores
+    let one = state_of("pipelines/bench_dense_1751.ron", 1, 300);
+    let four = state_of("pipelines/bench_dense_1751.ron", 4, 300);
+    assert_eq!(one.len(), 9 * 1751);
+    assert!(one == four, "the states differ between 1 and 4 threads");
+}
+
 /// Record the benchmark packing's first 200 steps (a sample every 20) with `threads` workers.
 fn recordings_with(threads: usize) -> (Vec<u8>, Vec<u8>) {
     let out = common::Scratch::new(&format!("threads-{threads}"));
