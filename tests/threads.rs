@@ -47,22 +47,19 @@ fn one_and_two_threads_give_bitwise_identical_states() {
 }
 
 #[test]
-fn two_threads_sharing_the_single_block_of_1751_particles_give_the_one_thread_state() {
-    // one force-loop block, which two threads share (pairs, integration in halves)
+fn two_or_four_threads_sharing_the_single_block_of_1751_particles_give_the_one_thread_state() {
+    // one force-loop block, which two threads share (pairs, integration in halves; the split
+    // of the pairs moves with the two tasks' times every 64 steps); with four, the other two
+    // poll, and on a 2-core machine the threads outnumber the cores
     let one = state_of("pipelines/bench_dense_1751.ron", 1, 300);
-    let two = state_of("pipelines/bench_dense_1751.ron", 2, 300);
     assert_eq!(one.len(), 9 * 1751);
-    assert!(one == two, "the states differ between 1 and 2 threads");
-}
-
-#[test]
-fn four_threads_on_the_single_block_of_1751_particles_give_the_one_thread_state() {
-    // two of them split the block (its split moves with their times every 64 steps), the
-    // others poll; on a 2-core machine the threads outnumber the cores
-    let one = state_of("pipelines/bench_dense_1751.ron", 1, 300);
-    let four = state_of("pipelines/bench_dense_1751.ron", 4, 300);
-    assert_eq!(one.len(), 9 * 1751);
-    assert!(one == four, "the states differ between 1 and 4 threads");
+    for threads in [2, 4] {
+        let more = state_of("pipelines/bench_dense_1751.ron", threads, 300);
+        assert!(
+            one == more,
+            "the states differ between 1 and {threads} threads"
+        );
+    }
 }
 
 /// Record the benchmark packing's first 200 steps (a sample every 20) with `threads` workers.
