@@ -286,7 +286,8 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
     split_agrees::<_, _, true>(&sint, &FreeSpace, "sintering, free space, committing");
 }
 
-/// Rows of `count` pairs `(i, i + 1 + k · 7 mod (n − i))`, sorted by j, and their row index.
+/// `n` rows, row i with up to `i mod 4` pairs `(i, j)`, j = min(i + 1 + (7k + i) mod 40, n − 1)
+/// for k < i mod 4 (those with j > i, without repeats), sorted by j; and their row index.
 fn rows_of(n: usize) -> (Vec<(u32, u32)>, Vec<u32>) {
     let (mut pairs, mut start) = (Vec::new(), vec![0u32]);
     for i in 0..n {

@@ -853,8 +853,7 @@ impl SplitRows {
         if rows == 0 {
             return;
         }
-        let target = (pairs.len() as f64 * self.share) as usize;
-        self.row = row_start.partition_point(|&s| (s as usize) <= target) - 1;
+        self.row = self.row_for(pairs.len(), row_start);
         let limit = self.row as u32;
         for h in 0..self.row {
             let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
@@ -895,10 +894,16 @@ impl SplitRows {
         let (per_a, per_b) = (ta / taken, tb / (1.0 - taken));
         let even = per_b / (per_a + per_b);
         self.share = (self.share + 0.5 * (even - self.share)).clamp(0.2, 0.8);
-        let target = (n as f64 * self.share) as usize;
-        if row_start.partition_point(|&s| (s as usize) <= target) - 1 != self.row {
+        if self.row_for(n, row_start) != self.row {
             self.build(pairs, row_start);
         }
+    }
+
+    /// The row at which the first task's share of `pairs` pairs ends: the row holding the
+    /// pair at that share (`row_start[0] = 0`, so there is one).
+    fn row_for(&self, pairs: usize, row_start: &[u32]) -> usize {
+        let target = (pairs as f64 * self.share) as usize;
+        row_start.partition_point(|&s| (s as usize) <= target) - 1
     }
 }
 
