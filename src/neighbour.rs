@@ -632,6 +632,10 @@ pub struct VerletList {
     cell_fill: Vec<u32>,
     #[serde(skip)]
     chunk_pairs: Vec<Vec<(u32, u32)>>,
+    /// With threads, each chunk's pairs whose row is in the second half (the rest stay in
+    /// `chunk_pairs`), so that each half's counting sort reads its own pairs only.
+    #[serde(skip)]
+    chunk_high: Vec<Vec<(u32, u32)>>,
     /// Scan the cells one candidate at a time even on a machine with AVX2 (the same list;
     /// for tests and comparisons).
     #[serde(skip)]
@@ -658,6 +662,7 @@ impl VerletList {
             cell_of: Vec::new(),
             cell_fill: Vec::new(),
             chunk_pairs: Vec::new(),
+            chunk_high: Vec::new(),
             scalar_scan: false,
             cell_x: [Vec::new(), Vec::new(), Vec::new()],
             cell_r: Vec::new(),
@@ -833,45 +838,65 @@ impl VerletList {
             skin: self.skin,
             vector,
         };
+        // the rows in two halves with threads: each half's counting sort below takes its own
+        // pairs, which each scan task sets apart
+        let split = if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
+            n / 2
+        } else {
+            n
+        };
         // cells scanned in chunks of about REBUILD_CHUNK particles, in parallel tasks joined in
         // order: the list is the same for any number of threads
         let cells_per_chunk = (ncell * REBUILD_CHUNK).div_ceil(n).max(1);
         let chunks = ncell.div_ceil(cells_per_chunk);
         let mut chunk_pairs = std::mem::take(&mut self.chunk_pairs);
+        let mut chunk_high = std::mem::take(&mut self.chunk_high);
         chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
-        let scan = |c: usize, out: &mut Vec<(u32, u32)>| {
+        chunk_high.resize_with(chunks.max(chunk_high.len()), Vec::new);
+        let scan = |c: usize, out: &mut Vec<(u32, u32)>, high: &mut Vec<(u32, u32)>| {
             let cells = c * cells_per_chunk..ncell.min((c + 1) * cells_per_chunk);
             match &periodic {
                 Some(l) if !grid.shifts => grid.scan(&PeriodicSpace::new(*l), cells, out),
                 _ => grid.scan(&FreeSpace, cells, out),
+            }
+            high.clear();
+            if split < n {
+                // in scan order on both sides
+                out.retain(|&(a, b)| {
+                    let low = (a.min(b) as usize) < split;
+                    if !low {
+                        high.push((a, b));
+                    }
+                    low
+                });
             }
         };
         if crate::workers::threads() > 1 && chunks > 1 {
             use rayon::prelude::*;
             chunk_pairs[..chunks]
                 .par_iter_mut()
+                .zip(chunk_high[..chunks].par_iter_mut())
                 .enumerate()
-                .for_each(|(c, out)| scan(c, out));
+                .for_each(|(c, (out, high))| scan(c, out, high));
         } else {
-            for (c, out) in chunk_pairs[..chunks].iter_mut().enumerate() {
-                scan(c, out);
+            for (c, (out, high)) in chunk_pairs[..chunks]
+                .iter_mut()
+                .zip(&mut chunk_high[..chunks])
+                .enumerate()
+            {
+                scan(c, out, high);
             }
         }
-        // group the pairs by row i, the smaller index (a counting sort; with threads the rows in two halves, each
-        // half reading every chunk for its own rows: a row keeps its pairs in scan order, so
-        // the list is the same either way)
-        let scanned = &chunk_pairs[..chunks];
-        let split = if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
-            n / 2
-        } else {
-            n
-        };
+        // group the pairs by row i, the smaller index (a counting sort; with threads the rows in
+        // two halves, each half reading the pairs its scan tasks set apart for it: a row keeps
+        // its pairs in scan order, so the list is the same either way)
+        let (scanned, scanned_high) = (&chunk_pairs[..chunks], &chunk_high[..chunks]);
         let mut rows = std::mem::take(&mut contacts.new_row_start);
         rows.clear();
         rows.resize(n + 1, 0);
         {
             // row i's count at counts[i - first] (rows[i + 1] before the prefix sum)
-            let count = |first: usize, counts: &mut [u32]| {
+            let count = |first: usize, counts: &mut [u32], scanned: &[Vec<(u32, u32)>]| {
                 let end = first + counts.len();
                 for out in scanned {
                     for &(a, b) in out {
@@ -884,9 +909,12 @@ impl VerletList {
             };
             let (low, high) = rows[1..].split_at_mut(split);
             if split < n {
-                rayon::join(|| count(0, low), || count(split, high));
+                rayon::join(
+                    || count(0, low, scanned),
+                    || count(split, high, scanned_high),
+                );
             } else {
-                count(0, low);
+                count(0, low, scanned);
             }
         }
         for p in 0..n {
@@ -899,7 +927,11 @@ impl VerletList {
         reuse(&mut contacts.new_pairs, rows[n] as usize, (0, 0));
         {
             // rows first..first + cursor.len(), whose pairs start at `at` in the list, into `to`
-            let place = |first: usize, cursor: &mut [u32], at: u32, to: &mut [(u32, u32)]| {
+            let place = |first: usize,
+                         cursor: &mut [u32],
+                         at: u32,
+                         to: &mut [(u32, u32)],
+                         scanned: &[Vec<(u32, u32)>]| {
                 let end = first + cursor.len();
                 for out in scanned {
                     for &(a, b) in out {
@@ -917,14 +949,15 @@ impl VerletList {
             let (p_low, p_high) = contacts.new_pairs.split_at_mut(at as usize);
             if split < n {
                 rayon::join(
-                    || place(0, c_low, 0, p_low),
-                    || place(split, c_high, at, p_high),
+                    || place(0, c_low, 0, p_low, scanned),
+                    || place(split, c_high, at, p_high, scanned_high),
                 );
             } else {
-                place(0, c_low, 0, p_low);
+                place(0, c_low, 0, p_low, scanned);
             }
         }
         self.chunk_pairs = chunk_pairs;
+        self.chunk_high = chunk_high;
         let old_n = contacts.built_for;
         if contacts.row_start.len() != old_n + 1
             || contacts.row_start[old_n] as usize != contacts.pairs.len()
