@@ -896,14 +896,11 @@ impl VerletList {
         rows.resize(n + 1, 0);
         {
             // row i's count at counts[i - first] (rows[i + 1] before the prefix sum)
+            // (every pair of `scanned` has its row among them)
             let count = |first: usize, counts: &mut [u32], scanned: &[Vec<(u32, u32)>]| {
-                let end = first + counts.len();
                 for out in scanned {
                     for &(a, b) in out {
-                        let i = a.min(b) as usize;
-                        if (first..end).contains(&i) {
-                            counts[i - first] += 1;
-                        }
+                        counts[a.min(b) as usize - first] += 1;
                     }
                 }
             };
@@ -932,15 +929,12 @@ impl VerletList {
                          at: u32,
                          to: &mut [(u32, u32)],
                          scanned: &[Vec<(u32, u32)>]| {
-                let end = first + cursor.len();
                 for out in scanned {
                     for &(a, b) in out {
                         let (i, j) = (a.min(b), a.max(b));
-                        if (first..end).contains(&(i as usize)) {
-                            let c = &mut cursor[i as usize - first];
-                            to[(*c - at) as usize] = (i, j);
-                            *c += 1;
-                        }
+                        let c = &mut cursor[i as usize - first];
+                        to[(*c - at) as usize] = (i, j);
+                        *c += 1;
                     }
                 }
             };
