@@ -69,6 +69,26 @@ pub fn peak_memory() -> Option<u64> {
     Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
 }
 
+/// The processor this runs on, as the system names it (Linux `/proc/cpuinfo`), and its logical
+/// cores: benchmark figures differ by a factor of two between the kinds of host this project
+/// has run on, so a figure should say where it was measured.
+pub fn processor() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, name)| name.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown processor".to_string());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!(
+        "{model}, {cores} logical core{}",
+        if cores == 1 { "" } else { "s" }
+    )
+}
+
 /// Advance `steps` steps; returns their wall seconds and the seconds of each stage of the step
 /// (in the order of [`crate::step::StepSet::ALL`]).
 fn timed_advance(sim: &mut Simulation, steps: u64) -> (f64, [f64; StepSet::COUNT]) {

@@ -349,6 +349,7 @@ fn command(cli: Cli) -> ExitCode {
                         PairKernel::detect().name()
                     );
                     println!("  time by stage: {}", t.stage_shares());
+                    println!("  processor: {}", sinterdem::bench::processor());
                     // a machine with one kernel has nothing to choose and times nothing
                     if cli.kernel.is_none() && PairKernel::timed().len() > 1 {
                         let timed: Vec<String> = PairKernel::timed()

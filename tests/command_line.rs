@@ -190,7 +190,7 @@ fn output_into_a_closed_pipe_ends_quietly_without_a_panic() {
 }
 
 #[test]
-fn bench_prints_time_by_stage_and_compares_thread_counts() {
+fn bench_prints_time_by_stage_and_the_processor_and_compares_thread_counts() {
     let pipeline = common::project("pipelines/bench_dense_1751.ron");
     let p = pipeline.to_str().unwrap();
     let (code, out, err) = sinterdem(&["bench", p, "--steps", "40"]);
@@ -198,6 +198,15 @@ fn bench_prints_time_by_stage_and_compares_thread_counts() {
     assert!(out.contains("ns per particle-step (1 thread)"), "{out}");
     assert!(
         out.contains("time by stage: prepare") && out.contains("contact forces"),
+        "{out}"
+    );
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let processor = out.lines().find(|l| l.starts_with("  processor: "));
+    assert!(
+        processor.is_some_and(|l| l.ends_with(&format!(
+            ", {cores} logical core{}",
+            if cores == 1 { "" } else { "s" }
+        ))),
         "{out}"
     );
     let (code, out, err) = sinterdem(&["bench", p, "--steps", "60", "--compare-threads", "1,2"]);
