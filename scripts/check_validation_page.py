@@ -17,9 +17,9 @@ claims = subprocess.run([sys.executable, os.path.join(here, "validation_claims.p
                         check=True, capture_output=True, text=True).stdout
 page = open(page_path, encoding="utf-8").read()
 lines = [l.rstrip() for l in claims.splitlines() if l.strip()]
-missing = [l for l in lines if l not in page]
 if not lines:
     sys.exit("validation_claims.py printed nothing")
+missing = [l for l in lines if l not in page]
 for l in missing:
     print(f"not in {page_path}: {l}")
 print(f"validation page: {len(lines) - len(missing)} of {len(lines)} lines of the run's claims found")
