@@ -1084,10 +1084,10 @@ impl ContactList {
         }
         bl.cross_force.clear();
         bl.cross_force.resize(slots, Vec3::zeros());
-        if count == 1 && n >= PairBlocks::SPLIT_FROM {
-            bl.split.build(pairs, rows);
+        if count > 1 || n >= PairBlocks::SPLIT_FROM {
+            bl.split.build(pairs, rows, size);
         } else {
-            bl.split.build(&[], &[]);
+            bl.split.build(&[], &[], 0);
         }
         bl.built_for = Some(n);
     }
@@ -1141,6 +1141,25 @@ impl PairBlocks {
             .zip(&self.cross_force[places])
         {
             f[p as usize - first] += *c;
+        }
+    }
+
+    /// [`PairBlocks::add_cross`] with the cross forces read through `cross` (the force loop's
+    /// shared array, while other tasks may write other places).
+    ///
+    /// # Safety
+    /// Every place of these particles has been written, and is not being written.
+    pub(crate) unsafe fn add_cross_from(
+        &self,
+        cross: crate::forces::SharedForces,
+        first: usize,
+        f: &mut [Vec3],
+    ) {
+        let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
+        assert!(places.end <= cross.len);
+        for (&p, k) in self.owner[places.clone()].iter().zip(places) {
+            // SAFETY: k is within the array (checked above), written, and not being written
+            f[p as usize - first] += unsafe { cross.ptr.add(k).read() };
         }
     }
 

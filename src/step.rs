@@ -569,7 +569,16 @@ fn integrate_in<S: Space>(
         let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
-    let (bad, moved) = if crate::workers::shares_one_block(x.len()) {
+    let s = blocks.split.row;
+    let (bad, moved) = if crate::workers::owns_halves(x.len()) && s > 0 && s < x.len() {
+        // each thread the particles whose forces it summed (`forces::owned_halves`)
+        let (xa, xb) = x.split_at_mut(s);
+        let (va, vb) = v.split_at_mut(s);
+        let (fa, fb) = f.split_at_mut(s);
+        let (ma, mb) = m.split_at(s);
+        let (a, b) = rayon::join(|| run(0, xa, va, fa, ma), || run(s, xb, vb, fb, mb));
+        (a.0.or(b.0), a.1.max(b.1))
+    } else if crate::workers::shares_one_block(x.len()) {
         use rayon::prelude::*;
         // in the force loop's blocks, so that a thread updates the particles it summed; a
         // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves

@@ -30,6 +30,13 @@ pub fn shares_one_block(particles: usize) -> bool {
     threads() > 1 && particles >= PairBlocks::SPLIT_FROM
 }
 
+/// Whether the force loop's blocks of `particles` are shared by exactly two threads that each
+/// keep their particles from step to step (`forces::owned_halves`): with more than one block.
+/// The integration then splits the particles where the force loop did.
+pub fn owns_halves(particles: usize) -> bool {
+    threads() == 2 && particles >= PairBlocks::SEVERAL_FROM
+}
+
 /// While alive, the steps use at most this many of the pool's threads (the others sleep): the
 /// thread comparison of `sinterdem bench` times several counts on one pool in turn. It is one
 /// setting for the process; the previous one returns when the guard is dropped.

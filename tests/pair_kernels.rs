@@ -1,8 +1,8 @@
 //! The pair loop's vector kernels (AVX2 and AVX-512, chosen at run time) give bitwise the
 //! results of the scalar one: forces, each pair's force, the contacts' history and the
 //! tallies, for both laws, in a periodic box and in free space, committing and evaluating; and
-//! two threads sharing one block of the force loop, or the die wall pass, give bitwise the
-//! results of one.
+//! two threads sharing one block of the force loop, or the blocks split between them, or the
+//! die wall pass, give bitwise the results of one.
 
 mod common;
 
@@ -239,11 +239,23 @@ fn run_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     kernel: PairKernel,
     share: f64,
 ) -> (Vec<Vec3>, ContactList, PairTally) {
+    run_n_on::<L, S, COMMIT>(threads, law, space, 1751, kernel, share)
+}
+
+/// [`run_split`] of the packing of `n` particles on a pool of `threads` workers.
+fn run_n_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
+    threads: usize,
+    law: &L,
+    space: &S,
+    n: usize,
+    kernel: PairKernel,
+    share: f64,
+) -> (Vec<Vec3>, ContactList, PairTally) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    pool.install(|| run_split::<L, S, COMMIT>(law, space, 1751, kernel, true, share))
+    pool.install(|| run_split::<L, S, COMMIT>(law, space, n, kernel, true, share))
 }
 
 /// One thread against two on the 1751-particle packing, whose force loop is one block: two
@@ -286,6 +298,63 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
     split_agrees::<_, _, true>(&sint, &FreeSpace, "sintering, free space, committing");
 }
 
+/// One thread against two on the 10000-particle packing, whose force loop has ten blocks: each
+/// thread keeps the particles on its side of the split, which falls inside a block (shared as
+/// a single block is) at a fifth, half and four fifths of the pairs, or on a block's first
+/// row; each thread adds its particles' cross slots, the second those written by the first
+/// last.
+fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
+    law: &L,
+    space: &S,
+    what: &str,
+) {
+    let mut list = packing(10000).1;
+    list.index_blocks(10000);
+    let size = list.blocks.size;
+    // the target pair is the first of block 3's first row, which holds pairs
+    let first = list.row_start[3 * size] as f64;
+    assert!(list.row_start[3 * size + 1] as f64 > first);
+    let on_boundary = (first + 0.5) / list.pairs.len() as f64;
+    for kernel in PairKernel::available() {
+        let mut rows = Vec::new();
+        for share in [0.2, 0.5, 0.8, on_boundary] {
+            let one = run_n_on::<L, S, COMMIT>(1, law, space, 10000, kernel, share);
+            let two = run_n_on::<L, S, COMMIT>(2, law, space, 10000, kernel, share);
+            let what = format!("{what}, {kernel:?}, split at {share} of the pairs");
+            let split = &two.1.blocks.split;
+            assert!(
+                one.1.blocks.pair_force.is_empty() && !two.1.blocks.pair_force.is_empty(),
+                "{what}: two threads share the split block, one does not"
+            );
+            assert!(!two.1.blocks.pending, "{what}: the cross slots are added");
+            if share == on_boundary {
+                assert_eq!(
+                    split.row,
+                    3 * size,
+                    "{what}: the split on a block's first row"
+                );
+                assert!(split.crossing.is_empty(), "{what}: nothing crosses inside");
+            } else {
+                assert!(!split.row.is_multiple_of(size), "{what}: the split inside a block");
+                assert!(!split.crossing.is_empty(), "{what}: pairs cross the split");
+            }
+            assert!(!split.dependent.is_empty(), "{what}: slots cross the split");
+            rows.push(split.row);
+            same(10000, &what, true, one, two);
+        }
+        assert!(rows[0] < rows[1] && rows[1] < rows[2], "splits at {rows:?}");
+    }
+}
+
+#[test]
+fn two_threads_owning_halves_of_the_blocks_give_the_one_thread_forces_bitwise() {
+    let (kv, sint) = laws(1673.15);
+    let periodic = PeriodicSpace::new(Vec3::repeat(packing(10000).2));
+    owned_halves_agree::<_, _, true>(&kv, &periodic, "compaction, periodic, committing");
+    owned_halves_agree::<_, _, false>(&kv, &FreeSpace, "compaction, free space, evaluating");
+    owned_halves_agree::<_, _, true>(&sint, &periodic, "sintering, periodic, committing");
+}
+
 /// `n` rows, row i with up to `i mod 4` pairs `(i, j)`, j = min(i + 1 + (7k + i) mod 40, n − 1)
 /// for k < i mod 4 (those with j > i, without repeats), sorted by j; and their row index.
 fn rows_of(n: usize) -> (Vec<(u32, u32)>, Vec<u32>) {
@@ -307,7 +376,7 @@ fn rows_of(n: usize) -> (Vec<(u32, u32)>, Vec<u32>) {
 fn the_crossing_pairs_of_a_split_are_the_first_rows_pairs_reaching_past_it_in_pair_order() {
     let (pairs, start) = rows_of(400);
     let mut split = SplitRows::default();
-    split.build(&pairs, &start);
+    split.build(&pairs, &start, 400);
     let row = split.row;
     let done = start[row] as usize;
     assert!(
@@ -319,13 +388,74 @@ fn the_crossing_pairs_of_a_split_are_the_first_rows_pairs_reaching_past_it_in_pa
         .collect();
     assert!(expected.len() > 10, "the rows reach past the split");
     assert_eq!(split.crossing, expected);
+    assert!(
+        split.dependent.is_empty() && split.cross_before == 0,
+        "one block"
+    );
+}
+
+#[test]
+fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_with_slots_from_before_it() {
+    // blocks of 96 rows; rows reach up to 40 ahead, so pairs cross the split inside its block
+    // and leave the block for the next
+    let (pairs, start) = rows_of(1000);
+    let size = 96;
+    let mut split = SplitRows::default();
+    split.share = 0.37;
+    split.build(&pairs, &start, size);
+    let row = split.row;
+    let (lo, hi) = (row / size * size, (row / size * size + size) as u32);
+    assert!(!row.is_multiple_of(size), "the split row {row} inside a block");
+    let before = |p: usize| (lo..row).contains(&(pairs[p].0 as usize));
+    let crossing: Vec<u32> = (0..pairs.len())
+        .filter(|&p| before(p) && (row as u32..hi).contains(&pairs[p].1))
+        .map(|p| p as u32)
+        .collect();
+    assert!(
+        crossing.len() > 10,
+        "pairs cross the split inside the block"
+    );
+    assert_eq!(split.crossing, crossing);
+    let leaving = (0..pairs.len())
+        .filter(|&p| before(p) && pairs[p].1 >= hi)
+        .count();
+    assert!(leaving > 0, "pairs of the split block leave it");
+    assert_eq!(split.cross_before, leaving);
+    // brute force: particles from the split on with a slot of a pair from a row before it
+    let slotted: std::collections::BTreeSet<u32> = pairs
+        .iter()
+        .filter(|&&(i, j)| {
+            let end = (i as usize / size + 1) * size;
+            (i as usize) < row && j as usize >= end.max(row)
+        })
+        .map(|&(_, j)| j)
+        .collect();
+    assert!(!slotted.is_empty());
+    let runs = &split.dependent;
+    assert!(
+        runs.windows(2).all(|w| w[0].1 < w[1].0) && runs.iter().all(|r| r.0 < r.1),
+        "runs in order, apart: {runs:?}"
+    );
+    assert!(runs[0].0 >= row as u32, "runs from the split on");
+    for &j in &slotted {
+        assert!(
+            runs.iter().any(|r| (r.0..r.1).contains(&j)),
+            "particle {j} in a run"
+        );
+    }
+    for r in runs {
+        assert!(
+            slotted.contains(&r.0) && slotted.contains(&(r.1 - 1)),
+            "run {r:?} begins and ends with a slotted particle"
+        );
+    }
 }
 
 #[test]
 fn the_split_moves_to_where_both_threads_compute_equally_long() {
     let (pairs, start) = rows_of(3000);
     let mut split = SplitRows::default();
-    split.build(&pairs, &start);
+    split.build(&pairs, &start, 3000);
     // the first task's pairs cost twice the second's: both take as long at a third
     let unit = std::time::Duration::from_nanos(10);
     for _ in 0..40 * 64 {

@@ -39,11 +39,18 @@ fn state_of(pipeline: &str, threads: usize, steps: usize) -> Vec<u64> {
 }
 
 #[test]
-fn one_and_two_threads_give_bitwise_identical_states() {
+fn one_two_or_four_threads_give_bitwise_identical_states() {
+    // two threads each keep their side of a split that moves with their times every 64 steps
+    // (`forces::owned_halves`); four halve the run of blocks
     let one = state_after(1, 150);
-    let two = state_after(2, 150);
-    assert_eq!(one.len(), two.len());
-    assert!(one == two, "the states differ between 1 and 2 threads");
+    for threads in [2, 4] {
+        let more = state_after(threads, 150);
+        assert_eq!(one.len(), more.len());
+        assert!(
+            one == more,
+            "the states differ between 1 and {threads} threads"
+        );
+    }
 }
 
 #[test]

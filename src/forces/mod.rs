@@ -401,12 +401,16 @@ impl<'a> PairSlices<'a> {
 ///   every place is written by exactly one cross pair, since the block index's `slot_place` is
 ///   a permutation of the places, so no two tasks touch one element, and the array is read only
 ///   after they have joined;
-/// - the first task's pair forces in [`split_block`], written by it alone and then, once its
-///   flag says so, only read, by both tasks.
+/// - the first task's pair forces in [`split_block`] and [`owned_halves`], written by it alone
+///   and then, once its flag says so, only read, by both tasks;
+/// - in [`owned_halves`], the cross pairs' forces read by each task for its own particles
+///   ([`PairBlocks::add_cross_from`]) once every place of those particles has been written
+///   (by itself, or by the first task before its flag), while other places may still be
+///   written.
 #[derive(Clone, Copy)]
-struct SharedForces {
-    ptr: *mut Vec3,
-    len: usize,
+pub(crate) struct SharedForces {
+    pub(crate) ptr: *mut Vec3,
+    pub(crate) len: usize,
 }
 
 // SAFETY: the tasks that share a `SharedForces` access it in one of the two ways above
@@ -767,7 +771,16 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
             // SAFETY: from here on the pair forces are only read, here and by the second task
             let own = unsafe { shared_a.slice() };
             f_a.fill(Vec3::zeros());
-            scatter_rows(pairs, row_start, own, 0, 0..split_row, 0, f_a);
+            scatter_rows(
+                pairs,
+                row_start,
+                own,
+                0,
+                0..split_row,
+                0,
+                f_a,
+                LaterBlocks::none(),
+            );
             (t, time)
         },
         || {
@@ -800,6 +813,7 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
                 split_row..rows,
                 split_row,
                 f_b,
+                LaterBlocks::none(),
             );
             (t, time)
         },
@@ -808,23 +822,36 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     ta.merge(tb)
 }
 
-/// Where [`split_block`] splits a single block, and the crossing pairs — those of the rows
-/// before the split with j at or above it — in pair order (built with the blocks, once per
-/// rebuild of the list). The split moves towards the share of the pairs at which both tasks
-/// finish computing together: the second adds its rows only after the first has computed, and
-/// the cost of a pair differs between the two halves of a scene and between the laws. Any
-/// split gives the same result; only the time waited depends on it.
+/// Where two threads split the force loop's rows — [`split_block`] a single block,
+/// [`owned_halves`] the blocks, the split falling inside one of them — and the crossing pairs:
+/// those of the split block's rows before the split with j at or above it and below the
+/// block's end, in pair order (built with the blocks, once per rebuild of the list). The split
+/// moves towards the share of the pairs at which both tasks finish computing together: the
+/// second adds its rows only after the first has computed, and the cost of a pair differs
+/// between the two halves of a scene and between the laws. Any split gives the same result;
+/// only the time waited depends on it.
 #[derive(Debug, Clone)]
 pub struct SplitRows {
     /// The first row of the second task.
     pub row: usize,
     /// The crossing pairs, by index, in pair order.
     pub crossing: Vec<u32>,
+    /// Rows per block (the split falls in block `row / size`; its crossing pairs have j below
+    /// the block's end).
+    pub size: usize,
+    /// The pairs of the split block's rows before `row` that cross to a later block (j at or
+    /// past the block's end): the first of the block's cross slots.
+    pub cross_before: usize,
+    /// The runs `(from, to)` of particles from `row` on that have a cross slot written by the
+    /// first task (a pair from a row before `row`), in increasing order.
+    pub dependent: Vec<(u32, u32)>,
     /// The share of the pairs the first task is to compute.
     pub share: f64,
     /// The two tasks' computing times (s) since the share last moved, and the splits timed.
     timed: [f64; 2],
     splits: u32,
+    /// Scratch of [`SplitRows::build`]: which particles from `row` on are dependent.
+    marked: Vec<bool>,
 }
 
 impl Default for SplitRows {
@@ -832,9 +859,13 @@ impl Default for SplitRows {
         SplitRows {
             row: 0,
             crossing: Vec::new(),
+            size: 0,
+            cross_before: 0,
+            dependent: Vec::new(),
             share: 0.5,
             timed: [0.0; 2],
             splits: 0,
+            marked: Vec::new(),
         }
     }
 }
@@ -846,22 +877,70 @@ impl SplitRows {
 
     /// Split the rows `row_start` (pair p lies in row i when `row_start[i] ≤ p <
     /// row_start[i + 1]`) of `pairs` (keeping the list's room).
-    pub fn build(&mut self, pairs: &[(u32, u32)], row_start: &[u32]) {
+    /// The rows come in blocks of `size` (the whole list for a single block).
+    pub fn build(&mut self, pairs: &[(u32, u32)], row_start: &[u32], size: usize) {
         self.crossing.clear();
+        self.dependent.clear();
         self.row = 0;
+        self.cross_before = 0;
         let rows = row_start.len().saturating_sub(1);
+        self.size = size.clamp(1, rows.max(1));
         if rows == 0 {
             return;
         }
         self.row = self.row_for(pairs.len(), row_start);
         let limit = self.row as u32;
-        for h in 0..self.row {
+        let lo = self.row / self.size * self.size;
+        let hi = (lo + self.size).min(rows) as u32;
+        for h in lo..self.row {
             let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
-            // rows are sorted by j: a row's crossing pairs are its last
+            // rows are sorted by j: a row's crossing pairs are its last but those past the
+            // block
             if a < b && pairs[b - 1].1 >= limit {
                 let from = a + pairs[a..b].partition_point(|q| q.1 < limit);
-                self.crossing.extend(from as u32..b as u32);
+                let to = from + pairs[from..b].partition_point(|q| q.1 < hi);
+                self.crossing.extend(from as u32..to as u32);
+                self.cross_before += b - to;
             }
+        }
+        if self.size < rows {
+            self.mark_dependent(pairs, row_start);
+        }
+    }
+
+    /// [`SplitRows::dependent`]: the particles from the split on with a cross slot of a row
+    /// before it (j at or past the end of the row's block and at or past the split), in runs;
+    /// runs fewer than a few particles apart are made one (a particle in a run without a slot
+    /// of the first task is only added later than it could be).
+    fn mark_dependent(&mut self, pairs: &[(u32, u32)], row_start: &[u32]) {
+        const GAP: usize = 16;
+        let (rows, s) = (row_start.len() - 1, self.row);
+        self.marked.clear();
+        self.marked.resize(rows - s, false);
+        for h in 0..s {
+            let end = ((h / self.size + 1) * self.size).max(s) as u32;
+            let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
+            // rows are sorted by j
+            let from = a + pairs[a..b].partition_point(|q| q.1 < end);
+            for q in &pairs[from..b] {
+                self.marked[q.1 as usize - s] = true;
+            }
+        }
+        let mut run: Option<(usize, usize)> = None;
+        for (k, _) in self.marked.iter().enumerate().filter(|m| *m.1) {
+            run = match run {
+                Some((first, last)) if k <= last + GAP => Some((first, k)),
+                Some((first, last)) => {
+                    self.dependent
+                        .push(((s + first) as u32, (s + last + 1) as u32));
+                    Some((k, k))
+                }
+                None => Some((k, k)),
+            };
+        }
+        if let Some((first, last)) = run {
+            self.dependent
+                .push(((s + first) as u32, (s + last + 1) as u32));
         }
     }
 
@@ -895,7 +974,7 @@ impl SplitRows {
         let even = per_b / (per_a + per_b);
         self.share = (self.share + 0.5 * (even - self.share)).clamp(0.2, 0.8);
         if self.row_for(n, row_start) != self.row {
-            self.build(pairs, row_start);
+            self.build(pairs, row_start, self.size);
         }
     }
 
@@ -907,13 +986,37 @@ impl SplitRows {
     }
 }
 
+/// Where [`scatter_rows`] puts the forces of the pairs that cross to a later block: j at or
+/// past `end` takes the next of `places` in `cross` (see [`BlockSink`]).
+struct LaterBlocks<'a> {
+    end: usize,
+    places: &'a [u32],
+    cross: SharedForces,
+}
+
+impl LaterBlocks<'_> {
+    /// None: a single block, whose pairs all stay in it.
+    fn none() -> Self {
+        LaterBlocks {
+            end: usize::MAX,
+            places: &[],
+            cross: SharedForces {
+                ptr: std::ptr::null_mut(),
+                len: 0,
+            },
+        }
+    }
+}
+
 /// Add the pair forces of `rows` to the particles, pair by pair in pair order (`f[i] −= F`,
 /// `f[j] += F`): `out[p − first]` is pair p's force on j, `f[k − base]` particle k's force,
 /// and the pairs whose j lies past `f` (crossing to the particles of the other task of
-/// [`split_block`]) are left out of the adding to j. Each row's `f[i]` is carried in a register
-/// through the row, the same subtractions in the same order (the pairs that add to `f[i]` as
-/// their j all lie in earlier rows).
+/// [`split_block`]) are left out of the adding to j; those whose j lies in a later block go to
+/// its cross slots (`later`). Each row's `f[i]` is carried in a register through the row, the
+/// same subtractions in the same order (the pairs that add to `f[i]` as their j all lie in
+/// earlier rows).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn scatter_rows(
     pairs: &[(u32, u32)],
     row_start: &[u32],
@@ -922,8 +1025,10 @@ fn scatter_rows(
     rows: std::ops::Range<usize>,
     base: usize,
     f: &mut [Vec3],
+    later: LaterBlocks,
 ) {
     let end = base + f.len();
+    let mut next = 0;
     assert!(rows.end < row_start.len() && rows.start >= base && rows.end <= end);
     assert!(
         rows.is_empty()
@@ -946,11 +1051,164 @@ fn scatter_rows(
                 acc -= fv;
                 if j < end {
                     *f.get_unchecked_mut(j - base) += fv;
+                } else if j >= later.end {
+                    let k = later.places[next] as usize;
+                    assert!(k < later.cross.len);
+                    later.cross.ptr.add(k).write(fv);
+                    next += 1;
                 }
             }
             *f.get_unchecked_mut(i - base) = acc;
         }
     }
+}
+
+/// Two threads, each keeping its particles from step to step: the first the rows before
+/// `split.row`, the second those from it on. The block the split falls in is shared as
+/// [`split_block`] shares a single block (its first part's pair forces computed first, so the
+/// second waits for nothing); the others run whole, each on the thread whose side it lies.
+/// Then each thread adds its particles' cross slots: the first's were all written by itself
+/// (a pair's j is above its row), the second's partly by the first (`split.dependent`), which
+/// the second adds last, once the first has finished its pairs.
+fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
+    inp: &PairInput<L, S>,
+    blocks: &PairBlocks,
+    n: usize,
+    run: BlockRun,
+    row_start: &[u32],
+    out: &mut Vec<Vec3>,
+    split: &mut SplitRows,
+) -> PairTally {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let size = blocks.size;
+    let count = run.count;
+    let s = split.row;
+    assert!(s > 0 && s < n && split.size == size && run.first == 0);
+    let b = s / size;
+    let (lo, hi) = (b * size, ((b + 1) * size).min(n));
+    let p_lo = blocks.pair_start[b] as usize;
+    let p_s = row_start[s] as usize;
+    let p_hi = blocks.pair_start[b + 1] as usize;
+    let c_lo = blocks.cross_start[b] as usize;
+    let c_s = c_lo + split.cross_before;
+    let c_hi = blocks.cross_start[b + 1] as usize;
+    let places = run.places;
+    assert!(c_s <= c_hi && c_hi <= places.len() && p_lo <= p_s && p_s <= p_hi);
+    let pairs = run.slices.pairs;
+    let (head, rest) = run.slices.split_at(p_lo);
+    let (part_a, rest) = rest.split_at(p_s - p_lo);
+    let (part_b, tail) = rest.split_at(p_hi - p_s);
+    let (f_a, f_b) = run.f.split_at_mut(s);
+    if out.len() < p_hi - p_lo {
+        out.resize(p_hi - p_lo, Vec3::zeros());
+    }
+    let (out_a, out_b) = out[..p_hi - p_lo].split_at_mut(p_s - p_lo);
+    let shared_a = SharedForces {
+        ptr: out_a.as_mut_ptr(),
+        len: out_a.len(),
+    };
+    // the first task's part of the split block computed; all its pairs done
+    let computed = AtomicBool::new(false);
+    let finished = AtomicBool::new(false);
+    let cross = run.cross;
+    let crossing_pairs = &split.crossing;
+    let dependent = &split.dependent;
+    let start = std::time::Instant::now();
+    let task_a = || {
+        let (f_head, f_pa) = f_a.split_at_mut(lo);
+        // SAFETY: the only writer of the first part's pair forces, before `computed`
+        let own = unsafe { shared_a.slice_mut() };
+        let mut t = block_pass::<L, S, _, COMMIT>(inp, part_a, PairForces { out: own });
+        computed.store(true, Ordering::Release);
+        if b > 0 {
+            let head = BlockRun {
+                first: 0,
+                count: b,
+                slices: head,
+                f: &mut *f_head,
+                places: &places[..c_lo],
+                cross,
+            };
+            t = t.merge(block_runs::<L, S, COMMIT>(inp, blocks, n, head, false));
+        }
+        // SAFETY: from here on the first part's pair forces are only read
+        let own = unsafe { shared_a.slice() };
+        f_pa.fill(Vec3::zeros());
+        let later = LaterBlocks {
+            end: hi,
+            places: &places[c_lo..c_s],
+            cross,
+        };
+        scatter_rows(pairs, row_start, own, p_lo, lo..s, lo, f_pa, later);
+        finished.store(true, Ordering::Release);
+        // SAFETY: the places of particles below s are written by this task's pairs only,
+        // all of them done
+        unsafe { blocks.add_cross_from(cross, 0, f_a) };
+        (t, start.elapsed())
+    };
+    let task_b = || {
+        let (f_pb, f_tail) = f_b.split_at_mut(hi - s);
+        let mut t = block_pass::<L, S, _, COMMIT>(inp, part_b, PairForces { out: out_b });
+        if b + 1 < count {
+            let tail = BlockRun {
+                first: b + 1,
+                count: count - b - 1,
+                slices: tail,
+                f: &mut *f_tail,
+                places: &places[c_hi..],
+                cross,
+            };
+            t = t.merge(block_runs::<L, S, COMMIT>(inp, blocks, n, tail, false));
+        }
+        let wait = |flag: &AtomicBool| {
+            let from = start.elapsed();
+            let mut spins = 0u32;
+            while !flag.load(Ordering::Acquire) {
+                if spins < 4096 {
+                    spins += 1;
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+            start.elapsed() - from
+        };
+        let mut waited = wait(&computed);
+        // SAFETY: the first task wrote its part's pair forces before setting `computed`
+        let crossing = unsafe { shared_a.slice() };
+        f_pb.fill(Vec3::zeros());
+        for &p in crossing_pairs {
+            let p = p as usize;
+            f_pb[pairs[p].1 as usize - s] += crossing[p - p_lo];
+        }
+        let later = LaterBlocks {
+            end: hi,
+            places: &places[c_s..c_hi],
+            cross,
+        };
+        scatter_rows(pairs, row_start, out_b, p_s, s..hi, s, f_pb, later);
+        // the particles whose cross slots this task wrote alone, then, once the first task
+        // has finished, the others
+        let mut from = s;
+        for &(d0, d1) in dependent {
+            let (d0, d1) = (d0 as usize, d1 as usize);
+            // SAFETY: no dependent particle in from..d0: every slot written here, done
+            unsafe { blocks.add_cross_from(cross, from, &mut f_b[from - s..d0 - s]) };
+            from = d1;
+        }
+        // SAFETY: as above
+        unsafe { blocks.add_cross_from(cross, from, &mut f_b[from - s..]) };
+        waited += wait(&finished);
+        for &(d0, d1) in dependent {
+            let (d0, d1) = (d0 as usize, d1 as usize);
+            // SAFETY: both tasks have written all their slots
+            unsafe { blocks.add_cross_from(cross, d0, &mut f_b[d0 - s..d1 - s]) };
+        }
+        (t, start.elapsed() - waited)
+    };
+    let ((ta, time_a), (tb, time_b)) = rayon::join(task_a, task_b);
+    split.timed(time_a, time_b, pairs, row_start);
+    ta.merge(tb)
 }
 
 /// Run the blocks of `run`, halving it into two `rayon::join` tasks while `parallel`.
@@ -1126,7 +1384,19 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
             len: cross.len(),
         },
     };
-    let tally = block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel);
+    let tally = if parallel && crate::workers::owns_halves(n) && (1..n).contains(&blocks.split.row)
+    {
+        let mut out = std::mem::take(&mut blocks.pair_force);
+        let mut split = std::mem::take(&mut blocks.split);
+        let t = owned_halves::<L, S, COMMIT>(&inp, blocks, n, run, row_start, &mut out, &mut split);
+        blocks.pair_force = out;
+        blocks.split = split;
+        blocks.cross_force = cross;
+        blocks.pending = false;
+        return t;
+    } else {
+        block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel)
+    };
     blocks.cross_force = cross;
     let has_cross = !blocks.cross_force.is_empty();
     blocks.pending = defer_cross && has_cross;
