@@ -231,19 +231,8 @@ fn vector_and_scalar_pair_loops_agree_bitwise() {
     agree::<_, _, false>(&kv, &p1751, 1751, what, false);
 }
 
-/// [`run`] on a pool of `threads` workers.
-fn run_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
-    threads: usize,
-    law: &L,
-    space: &S,
-    kernel: PairKernel,
-    share: f64,
-) -> (Vec<Vec3>, ContactList, PairTally) {
-    run_n_on::<L, S, COMMIT>(threads, law, space, 1751, kernel, share)
-}
-
 /// [`run_split`] of the packing of `n` particles on a pool of `threads` workers.
-fn run_n_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
+fn run_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     threads: usize,
     law: &L,
     space: &S,
@@ -258,34 +247,50 @@ fn run_n_on<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     pool.install(|| run_split::<L, S, COMMIT>(law, space, n, kernel, true, share))
 }
 
-/// One thread against two on the 1751-particle packing, whose force loop is one block: two
-/// threads share its pairs (`PairBlocks::SPLIT_FROM`), split at a fifth, half and four fifths
-/// of the pairs (the split moves with the tasks' times; any split gives the same result).
+/// One thread against two on the packing of `n` particles, the first of two threads taking
+/// each of `shares` of the pairs (the split moves with the tasks' times; any split gives the
+/// same result): `check` looks at the one- and two-thread lists, then every result must be
+/// the same bits, and the first three shares must split at increasing rows.
+fn splits_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
+    (law, space): (&L, &S),
+    n: usize,
+    shares: &[f64],
+    what: &str,
+    check: impl Fn(&str, f64, &ContactList, &ContactList),
+) {
+    for kernel in PairKernel::available() {
+        let mut rows = Vec::new();
+        for &share in shares {
+            let one = run_on::<L, S, COMMIT>(1, law, space, n, kernel, share);
+            let two = run_on::<L, S, COMMIT>(2, law, space, n, kernel, share);
+            let what = format!("{what}, {kernel:?}, split at {share} of the pairs");
+            check(&what, share, &one.1, &two.1);
+            rows.push(two.1.blocks.split.row);
+            same(n, &what, true, one, two);
+        }
+        assert!(rows[0] < rows[1] && rows[1] < rows[2], "splits at {rows:?}");
+    }
+}
+
+/// [`splits_agree`] on the 1751-particle packing, whose force loop is one block: two threads
+/// share its pairs (`PairBlocks::SPLIT_FROM`), split at a fifth, half and four fifths of the
+/// pairs.
 fn split_agrees<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     law: &L,
     space: &S,
     what: &str,
 ) {
-    for kernel in PairKernel::available() {
-        let mut rows = Vec::new();
-        for share in [0.2, 0.5, 0.8] {
-            let one = run_on::<L, S, COMMIT>(1, law, space, kernel, share);
-            let two = run_on::<L, S, COMMIT>(2, law, space, kernel, share);
-            let what = format!("{what}, {kernel:?}, split at {share} of the pairs");
-            assert!(
-                one.1.blocks.pair_force.is_empty()
-                    && two.1.blocks.pair_force.len() >= two.1.pairs.len(),
-                "{what}: two threads split the block, one does not"
-            );
-            assert!(
-                !two.1.blocks.split.crossing.is_empty(),
-                "{what}: pairs cross the split"
-            );
-            rows.push(two.1.blocks.split.row);
-            same(1751, &what, true, one, two);
-        }
-        assert!(rows[0] < rows[1] && rows[1] < rows[2], "splits at {rows:?}");
-    }
+    let check = |what: &str, _: f64, one: &ContactList, two: &ContactList| {
+        assert!(
+            one.blocks.pair_force.is_empty() && two.blocks.pair_force.len() >= two.pairs.len(),
+            "{what}: two threads split the block, one does not"
+        );
+        assert!(
+            !two.blocks.split.crossing.is_empty(),
+            "{what}: pairs cross the split"
+        );
+    };
+    splits_agree::<L, S, COMMIT>((law, space), 1751, &[0.2, 0.5, 0.8], what, check);
 }
 
 #[test]
@@ -315,35 +320,31 @@ fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     let first = list.row_start[3 * size] as f64;
     assert!(list.row_start[3 * size + 1] as f64 > first);
     let on_boundary = (first + 0.5) / list.pairs.len() as f64;
-    for kernel in PairKernel::available() {
-        let mut rows = Vec::new();
-        for share in [0.2, 0.5, 0.8, on_boundary] {
-            let one = run_n_on::<L, S, COMMIT>(1, law, space, 10000, kernel, share);
-            let two = run_n_on::<L, S, COMMIT>(2, law, space, 10000, kernel, share);
-            let what = format!("{what}, {kernel:?}, split at {share} of the pairs");
-            let split = &two.1.blocks.split;
-            assert!(
-                one.1.blocks.pair_force.is_empty() && !two.1.blocks.pair_force.is_empty(),
-                "{what}: two threads share the split block, one does not"
+    let check = |what: &str, share: f64, one: &ContactList, two: &ContactList| {
+        let split = &two.blocks.split;
+        assert!(
+            one.blocks.pair_force.is_empty() && !two.blocks.pair_force.is_empty(),
+            "{what}: two threads share the split block, one does not"
+        );
+        assert!(!two.blocks.pending, "{what}: the cross slots are added");
+        if share == on_boundary {
+            assert_eq!(
+                split.row,
+                3 * size,
+                "{what}: the split on a block's first row"
             );
-            assert!(!two.1.blocks.pending, "{what}: the cross slots are added");
-            if share == on_boundary {
-                assert_eq!(
-                    split.row,
-                    3 * size,
-                    "{what}: the split on a block's first row"
-                );
-                assert!(split.crossing.is_empty(), "{what}: nothing crosses inside");
-            } else {
-                assert!(!split.row.is_multiple_of(size), "{what}: the split inside a block");
-                assert!(!split.crossing.is_empty(), "{what}: pairs cross the split");
-            }
-            assert!(!split.dependent.is_empty(), "{what}: slots cross the split");
-            rows.push(split.row);
-            same(10000, &what, true, one, two);
+            assert!(split.crossing.is_empty(), "{what}: nothing crosses inside");
+        } else {
+            assert!(
+                !split.row.is_multiple_of(size),
+                "{what}: the split inside a block"
+            );
+            assert!(!split.crossing.is_empty(), "{what}: pairs cross the split");
         }
-        assert!(rows[0] < rows[1] && rows[1] < rows[2], "splits at {rows:?}");
-    }
+        assert!(!split.dependent.is_empty(), "{what}: slots cross the split");
+    };
+    let shares = [0.2, 0.5, 0.8, on_boundary];
+    splits_agree::<L, S, COMMIT>((law, space), 10000, &shares, what, check);
 }
 
 #[test]
@@ -405,7 +406,10 @@ fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_with_slots_f
     split.build(&pairs, &start, size);
     let row = split.row;
     let (lo, hi) = (row / size * size, (row / size * size + size) as u32);
-    assert!(!row.is_multiple_of(size), "the split row {row} inside a block");
+    assert!(
+        !row.is_multiple_of(size),
+        "the split row {row} inside a block"
+    );
     let before = |p: usize| (lo..row).contains(&(pairs[p].0 as usize));
     let crossing: Vec<u32> = (0..pairs.len())
         .filter(|&p| before(p) && (row as u32..hi).contains(&pairs[p].1))

@@ -786,17 +786,7 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
         || {
             let t = block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b });
             let time = start.elapsed();
-            // spin briefly (the first task is usually done), then yield: with more threads
-            // than cores the first task's thread may be waiting for this one's core
-            let mut spins = 0u32;
-            while !computed.load(Ordering::Acquire) {
-                if spins < 4096 {
-                    spins += 1;
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
-            }
+            wait_for(&computed);
             // SAFETY: the first task wrote its pair forces before setting `computed` (the
             // acquire above sees them) and only reads them now
             let crossing = unsafe { shared_a.slice() };
@@ -820,6 +810,21 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     );
     split.timed(time_a, time_b, pairs, row_start);
     ta.merge(tb)
+}
+
+/// Wait until the other task sets `flag` (an acquire load, which sees what it wrote before):
+/// spin briefly (it is usually done), then yield, since with more threads than cores the other
+/// task's thread may be waiting for this one's core.
+fn wait_for(flag: &std::sync::atomic::AtomicBool) {
+    let mut spins = 0u32;
+    while !flag.load(std::sync::atomic::Ordering::Acquire) {
+        if spins < 4096 {
+            spins += 1;
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
 }
 
 /// Where two threads split the force loop's rows — [`split_block`] a single block,
@@ -1162,15 +1167,7 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         }
         let wait = |flag: &AtomicBool| {
             let from = start.elapsed();
-            let mut spins = 0u32;
-            while !flag.load(Ordering::Acquire) {
-                if spins < 4096 {
-                    spins += 1;
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
-            }
+            wait_for(flag);
             start.elapsed() - from
         };
         let mut waited = wait(&computed);
