@@ -1171,23 +1171,29 @@ impl PairBlocks {
         }
     }
 
+    /// The fewest particles of a block when there are several.
+    pub const MIN_SIZE: usize = 4096;
+
     /// The particle count from which the force loop has more than one block.
-    pub const SEVERAL_FROM: usize = 2048;
+    pub const SEVERAL_FROM: usize = 2 * Self::MIN_SIZE;
 
     /// The particle count from which the force loop shares a single block's pairs between two
     /// threads when it has more than one: each half's pair forces are kept by pair and added
     /// to the particles in pair order afterwards, so the result is bitwise that of one thread.
     pub const SPLIT_FROM: usize = 1024;
 
-    /// Particles per block for `n` particles: one block below 2048 particles (two blocks would
-    /// share the few pairs with many cross pairs), else 1/16 of the particles (enough blocks to
-    /// share among a few threads; more would add cross pairs, which cost a slot of 24 B and a
-    /// second visit each) but at least 1024.
+    /// Particles per block for `n` particles: one block below [`PairBlocks::SEVERAL_FROM`]
+    /// particles, else 1/16 of the particles (enough blocks to share among a few threads) but
+    /// at least [`PairBlocks::MIN_SIZE`]. A block's cross pairs cost a slot of 24 B and a
+    /// second visit each, and are about a layer of particles' pairs at each of its two faces:
+    /// thicker blocks have fewer (session 16: blocks of 4096 instead of 1024 at 10⁴ made a
+    /// step 1.06× faster with one thread and two; two threads split at one moving row whatever
+    /// the blocks, `forces::owned_halves`).
     pub fn size_for(n: usize) -> usize {
         if n < Self::SEVERAL_FROM {
             n.max(1)
         } else {
-            n.div_ceil(16).max(1024)
+            n.div_ceil(16).max(Self::MIN_SIZE)
         }
     }
 }

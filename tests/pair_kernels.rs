@@ -21,7 +21,7 @@ fn material() -> Material {
 
 /// The benchmark packing of `n` particles with its Verlet list; every third touching pair has
 /// a permanent overlap and every seventh is a bond, so that every branch of the laws is taken.
-/// From 2048 particles the force loop cuts the particles into blocks, so that pairs across
+/// From 8192 particles the force loop cuts the particles into blocks, so that pairs across
 /// blocks take their second path (a cross slot).
 fn packing(n: usize) -> (SolverBodies, ContactList, f64) {
     let path = common::project(format!("bench/data/dense_{n}.csv"));
@@ -303,7 +303,7 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
     split_agrees::<_, _, true>(&sint, &FreeSpace, "sintering, free space, committing");
 }
 
-/// One thread against two on the 10000-particle packing, whose force loop has ten blocks: each
+/// One thread against two on the 10000-particle packing, whose force loop has three blocks: each
 /// thread keeps the particles on its side of the split, which falls inside a block (shared as
 /// a single block is) at a fifth, half and four fifths of the pairs, or on a block's first
 /// row; each thread adds its particles' cross slots, the second those written by the first
@@ -316,9 +316,9 @@ fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     let mut list = packing(10000).1;
     list.index_blocks(10000);
     let size = list.blocks.size;
-    // the target pair is the first of block 3's first row, which holds pairs
-    let first = list.row_start[3 * size] as f64;
-    assert!(list.row_start[3 * size + 1] as f64 > first);
+    // the target pair is the first of block 1's first row, which holds pairs
+    let first = list.row_start[size] as f64;
+    assert!(list.row_start[size + 1] as f64 > first);
     let on_boundary = (first + 0.5) / list.pairs.len() as f64;
     let check = |what: &str, share: f64, one: &ContactList, two: &ContactList| {
         let split = &two.blocks.split;
@@ -328,11 +328,7 @@ fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
         );
         assert!(!two.blocks.pending, "{what}: the cross slots are added");
         if share == on_boundary {
-            assert_eq!(
-                split.row,
-                3 * size,
-                "{what}: the split on a block's first row"
-            );
+            assert_eq!(split.row, size, "{what}: the split on a block's first row");
             assert!(split.crossing.is_empty(), "{what}: nothing crosses inside");
         } else {
             assert!(
