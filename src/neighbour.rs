@@ -1084,11 +1084,9 @@ impl ContactList {
         }
         bl.cross_force.clear();
         bl.cross_force.resize(slots, Vec3::zeros());
-        if count > 1 || n >= PairBlocks::SPLIT_FROM {
-            bl.split.build(pairs, rows, size);
-        } else {
-            bl.split.build(&[], &[], 0);
-        }
+        // the split of the rows between two threads is made by the force loop when two threads
+        // take it (`SplitRows::built`)
+        bl.split.clear();
         bl.built_for = Some(n);
     }
 }

@@ -857,6 +857,8 @@ pub struct SplitRows {
     splits: u32,
     /// Scratch of [`SplitRows::build`]: which particles from `row` on are dependent.
     marked: Vec<bool>,
+    /// Built for the current list (cleared whenever the blocks are indexed again).
+    pub built: bool,
 }
 
 impl Default for SplitRows {
@@ -871,6 +873,7 @@ impl Default for SplitRows {
             timed: [0.0; 2],
             splits: 0,
             marked: Vec::new(),
+            built: false,
         }
     }
 }
@@ -884,10 +887,8 @@ impl SplitRows {
     /// row_start[i + 1]`) of `pairs` (keeping the list's room).
     /// The rows come in blocks of `size` (the whole list for a single block).
     pub fn build(&mut self, pairs: &[(u32, u32)], row_start: &[u32], size: usize) {
-        self.crossing.clear();
-        self.dependent.clear();
-        self.row = 0;
-        self.cross_before = 0;
+        self.clear();
+        self.built = true;
         let rows = row_start.len().saturating_sub(1);
         self.size = size.clamp(1, rows.max(1));
         if rows == 0 {
@@ -911,6 +912,16 @@ impl SplitRows {
         if self.size < rows {
             self.mark_dependent(pairs, row_start);
         }
+    }
+
+    /// No split (row 0) until the next [`SplitRows::build`]: the list it was made for is gone.
+    /// The share stays.
+    pub fn clear(&mut self) {
+        self.crossing.clear();
+        self.dependent.clear();
+        self.row = 0;
+        self.cross_before = 0;
+        self.built = false;
     }
 
     /// [`SplitRows::dependent`]: the particles from the split on with a cross slot of a row
@@ -1362,6 +1373,9 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         sqrt_reduced_mass,
     };
     if count == 1 && crate::workers::shares_one_block(n) {
+        if !blocks.split.built {
+            blocks.split.build(slices.pairs, row_start, n);
+        }
         blocks.cross_force = cross;
         let mut out = std::mem::take(&mut blocks.pair_force);
         let tally =
@@ -1381,8 +1395,11 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
             len: cross.len(),
         },
     };
-    let tally = if parallel && crate::workers::owns_halves(n) && (1..n).contains(&blocks.split.row)
-    {
+    let owned = parallel && crate::workers::owns_halves(n);
+    if owned && !blocks.split.built {
+        blocks.split.build(run.slices.pairs, row_start, blocks.size);
+    }
+    let tally = if owned && (1..n).contains(&blocks.split.row) {
         let mut out = std::mem::take(&mut blocks.pair_force);
         let mut split = std::mem::take(&mut blocks.split);
         let t = owned_halves::<L, S, COMMIT>(&inp, blocks, n, run, row_start, &mut out, &mut split);
