@@ -570,7 +570,8 @@ fn integrate_in<S: Space>(
         (bad.map(|q| first + q), most)
     };
     let s = blocks.split.row;
-    let (bad, moved) = if crate::workers::owns_halves(x.len()) && s > 0 && s < x.len() {
+    let (bad, moved) = if crate::workers::owns_halves(x.len()) && blocks.split.falls_inside(x.len())
+    {
         // each thread the particles whose forces it summed (`forces::owned_halves`)
         let (xa, xb) = x.split_at_mut(s);
         let (va, vb) = v.split_at_mut(s);

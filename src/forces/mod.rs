@@ -914,6 +914,12 @@ impl SplitRows {
         }
     }
 
+    /// Whether the split is built and falls inside the `particles` rows (a list without pairs
+    /// puts it at the end).
+    pub fn falls_inside(&self, particles: usize) -> bool {
+        self.built && (1..particles).contains(&self.row)
+    }
+
     /// No split (row 0) until the next [`SplitRows::build`]: the list it was made for is gone.
     /// The share stays.
     pub fn clear(&mut self) {
@@ -1399,7 +1405,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     if owned && !blocks.split.built {
         blocks.split.build(run.slices.pairs, row_start, blocks.size);
     }
-    let tally = if owned && (1..n).contains(&blocks.split.row) {
+    if owned && blocks.split.falls_inside(n) {
         let mut out = std::mem::take(&mut blocks.pair_force);
         let mut split = std::mem::take(&mut blocks.split);
         let t = owned_halves::<L, S, COMMIT>(&inp, blocks, n, run, row_start, &mut out, &mut split);
@@ -1408,9 +1414,8 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         blocks.cross_force = cross;
         blocks.pending = false;
         return t;
-    } else {
-        block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel)
-    };
+    }
+    let tally = block_runs::<L, S, COMMIT>(&inp, blocks, n, run, parallel);
     blocks.cross_force = cross;
     let has_cross = !blocks.cross_force.is_empty();
     blocks.pending = defer_cross && has_cross;
