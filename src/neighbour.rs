@@ -1180,18 +1180,28 @@ impl PairBlocks {
     /// to the particles in pair order afterwards, so the result is bitwise that of one thread.
     pub const SPLIT_FROM: usize = 1024;
 
+    /// The block size up to which the force loop keeps four blocks (from 4 · 4096 particles
+    /// on): more blocks would only serve more than four threads, and each face between blocks
+    /// costs its cross pairs (session 17: four blocks instead of thirteen at 5·10⁴ made a step
+    /// 1.04–1.06× faster with one thread and with two).
+    pub const FOUR_UP_TO: usize = 12_500;
+
     /// Particles per block for `n` particles: one block below [`PairBlocks::SEVERAL_FROM`]
-    /// particles, else 1/16 of the particles (enough blocks to share among a few threads) but
-    /// at least [`PairBlocks::MIN_SIZE`]. A block's cross pairs cost a slot of 24 B and a
-    /// second visit each, and are about a layer of particles' pairs at each of its two faces:
-    /// thicker blocks have fewer (session 16: blocks of 4096 instead of 1024 at 10⁴ made a
-    /// step 1.06× faster with one thread and two; two threads split at one moving row whatever
-    /// the blocks, `forces::owned_halves`).
+    /// particles; else at least [`PairBlocks::MIN_SIZE`], and a quarter of the particles until
+    /// a quarter is [`PairBlocks::FOUR_UP_TO`] (5·10⁴ particles); then blocks of that size up to
+    /// sixteen of them (2·10⁵), and 1/16 of the particles from there (enough blocks to share
+    /// among sixteen threads). A block's cross pairs cost a slot of 24 B and a second visit
+    /// each, and are about a layer of particles' pairs at each of its two faces: thicker blocks
+    /// have fewer (session 16: blocks of 4096 instead of 1024 at 10⁴ made a step 1.06× faster
+    /// with one thread and two; two threads split at one moving row whatever the blocks,
+    /// `forces::owned_halves`).
     pub fn size_for(n: usize) -> usize {
         if n < Self::SEVERAL_FROM {
             n.max(1)
         } else {
-            n.div_ceil(16).max(Self::MIN_SIZE)
+            n.div_ceil(16)
+                .max(n.div_ceil(4).min(Self::FOUR_UP_TO))
+                .max(Self::MIN_SIZE)
         }
     }
 }
@@ -1214,6 +1224,26 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn force_loop_blocks_are_four_until_they_hold_12500_particles_and_at_most_sixteen() {
+        let blocks = |n: usize| n.div_ceil(PairBlocks::size_for(n));
+        assert_eq!(blocks(1751), 1);
+        assert_eq!(blocks(8191), 1);
+        assert_eq!(blocks(10_000), 3); // blocks of 4096
+        assert_eq!(blocks(16_384), 4);
+        assert_eq!(blocks(50_000), 4);
+        assert_eq!(blocks(100_000), 8); // blocks of 12500
+        assert_eq!(blocks(200_000), 16);
+        assert_eq!(blocks(1_000_000), 16);
+        for n in [8192, 9999, 30_001, 77_777, 333_333] {
+            let size = PairBlocks::size_for(n);
+            assert!(
+                (2..=16).contains(&blocks(n)) && size >= PairBlocks::MIN_SIZE,
+                "{n}"
+            );
+        }
     }
 
     #[test]
