@@ -528,6 +528,100 @@ static COMPRESS: [[u32; 8]; 16] = {
     t
 };
 
+/// Sort one row of pairs `(i, j)` (the same i) by j. A row of at most eight pairs (rows
+/// average about five) goes through a sorting network on `(j, i)` packed in a u64, without a
+/// branch on the data: an insertion sort's comparisons mispredict. Longer rows take the
+/// standard sort. The pairs of a row are distinct, so either gives the same order.
+#[inline]
+fn sort_row(row: &mut [(u32, u32)]) {
+    let n = row.len();
+    if n < 2 {
+        return;
+    }
+    if n > 8 {
+        return row.sort_unstable_by_key(|q| q.1);
+    }
+    // padding sorts last
+    let mut k = [u64::MAX; 8];
+    for (a, &(i, j)) in k.iter_mut().zip(row.iter()) {
+        *a = ((j as u64) << 32) | i as u64;
+    }
+    macro_rules! exchange {
+        ($($a:literal $b:literal),*) => {$({
+            let (x, y) = (k[$a], k[$b]);
+            k[$a] = x.min(y);
+            k[$b] = x.max(y);
+        })*};
+    }
+    if n <= 4 {
+        exchange!(0 1, 2 3, 0 2, 1 3, 1 2);
+    } else {
+        // Batcher's odd–even merge sort of eight, 19 exchanges
+        exchange!(0 2, 1 3, 4 6, 5 7, 0 4, 1 5, 2 6, 3 7, 0 1, 2 3, 4 5, 6 7, 2 4, 3 5, 1 4, 3 6,
+            1 2, 3 4, 5 6);
+    }
+    for (q, a) in row.iter_mut().zip(k) {
+        *q = (a as u32, (a >> 32) as u32);
+    }
+}
+
+/// `out[p]` := √(m_i m_j / (m_i + m_j)) of each pair `(i, j)`; with `vector` four pairs at a
+/// time with AVX2 (the caller checked the machine has it): the same correctly rounded
+/// operations, so the same bits. A pass of its own keeps the divisions and square roots from
+/// waiting on the row sorting's branches.
+fn root_reduced_masses(pairs: &[(u32, u32)], m: &[f64], out: &mut [f64], vector: bool) {
+    assert_eq!(pairs.len(), out.len());
+    let root = |&(i, j): &(u32, u32)| {
+        let (a, b) = (m[i as usize], m[j as usize]);
+        (a * b / (a + b)).sqrt()
+    };
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if vector {
+        // SAFETY: the caller checked AVX2
+        done = unsafe { root_reduced_masses_avx2(pairs, m, out) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = vector;
+    for (o, q) in out[done..].iter_mut().zip(&pairs[done..]) {
+        *o = root(q);
+    }
+}
+
+/// [`root_reduced_masses`] for the pairs in whole groups of four; returns how many it did.
+///
+/// # Safety
+/// The machine has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn root_reduced_masses_avx2(pairs: &[(u32, u32)], m: &[f64], out: &mut [f64]) -> usize {
+    use std::arch::x86_64::*;
+    let groups = pairs.len().min(out.len()) / 4;
+    for (q, o) in pairs
+        .chunks_exact(4)
+        .zip(out.chunks_exact_mut(4))
+        .take(groups)
+    {
+        let mass = |k: usize| m[k];
+        let a = _mm256_setr_pd(
+            mass(q[0].0 as usize),
+            mass(q[1].0 as usize),
+            mass(q[2].0 as usize),
+            mass(q[3].0 as usize),
+        );
+        let b = _mm256_setr_pd(
+            mass(q[0].1 as usize),
+            mass(q[1].1 as usize),
+            mass(q[2].1 as usize),
+            mass(q[3].1 as usize),
+        );
+        let r = _mm256_sqrt_pd(_mm256_div_pd(_mm256_mul_pd(a, b), _mm256_add_pd(a, b)));
+        // SAFETY: `o` holds four f64
+        unsafe { _mm256_storeu_pd(o.as_mut_ptr(), r) };
+    }
+    4 * groups
+}
+
 /// `v` := `of(j)` for the particles `j` of `items` (in cell order), then [`SCAN_PAD`] zeros;
 /// with `parallel` in rayon tasks (the same values).
 fn in_cell_order(
@@ -965,18 +1059,24 @@ impl VerletList {
             (&contacts.row_start, &contacts.pairs, &contacts.state);
         // row by row, in parallel chunks of rows: sort the row by j (the force loop's summation
         // order does not depend on the scan), carry the history of surviving pairs over (rows
-        // are a few pairs long; not when the force loop runs without it) and store
-        // √(m_i m_j / (m_i + m_j))
+        // are a few pairs long; not when the force loop runs without it: then every state is
+        // the default, one fill) and store √(m_i m_j / (m_i + m_j)) in a pass of its own
+        #[cfg(target_arch = "x86_64")]
+        let vector = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let vector = false;
         let finish = |range: std::ops::Range<usize>, rp: RowPart| {
             let base = rows[range.start] as usize;
+            if !carry_history {
+                rp.state.fill(ContactState::default());
+            }
             for p in range {
                 let new = rows[p] as usize - base..rows[p + 1] as usize - base;
-                let row = &mut rp.pairs[new.clone()];
-                if row.len() > 1 {
-                    // one row: i is the same, j decides
-                    row.sort_unstable_by_key(|q| q.1);
+                sort_row(&mut rp.pairs[new.clone()]);
+                if !carry_history {
+                    continue;
                 }
-                let (old, first) = if carry_history && p < old_n {
+                let (old, first) = if p < old_n {
                     let first = old_rows[p] as usize;
                     (&old_pairs[first..old_rows[p + 1] as usize], first)
                 } else {
@@ -984,11 +1084,7 @@ impl VerletList {
                 };
                 // both rows sorted by j: walk the old one along the new one
                 let mut k = 0;
-                for ((&(i, j), s), rm) in rp.pairs[new.clone()]
-                    .iter()
-                    .zip(&mut rp.state[new.clone()])
-                    .zip(&mut rp.sqrt_reduced_mass[new.clone()])
-                {
+                for (&(_, j), s) in rp.pairs[new.clone()].iter().zip(&mut rp.state[new.clone()]) {
                     while k < old.len() && old[k].1 < j {
                         k += 1;
                     }
@@ -997,10 +1093,9 @@ impl VerletList {
                     } else {
                         ContactState::default()
                     };
-                    let (a, b) = (m[i as usize], m[j as usize]);
-                    *rm = (a * b / (a + b)).sqrt();
                 }
             }
+            root_reduced_masses(rp.pairs, m, rp.sqrt_reduced_mass, vector);
         };
         let part = RowPart {
             pairs: &mut contacts.new_pairs,
@@ -1224,6 +1319,79 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn rows_of_any_length_are_sorted_by_j_as_the_standard_sort_sorts_them() {
+        // every permutation of rows up to six pairs, and shuffled rows up to twelve
+        let mut seed = 12345u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as u32
+        };
+        fn permutations(
+            k: usize,
+            row: &mut Vec<(u32, u32)>,
+            check: &mut impl FnMut(&[(u32, u32)]),
+        ) {
+            if k == row.len() {
+                return check(row);
+            }
+            for m in k..row.len() {
+                row.swap(k, m);
+                permutations(k + 1, row, check);
+                row.swap(k, m);
+            }
+        }
+        let mut check = |row: &[(u32, u32)]| {
+            let mut ours = row.to_vec();
+            sort_row(&mut ours);
+            let mut standard = row.to_vec();
+            standard.sort_by_key(|q| q.1);
+            assert_eq!(ours, standard, "{row:?}");
+        };
+        for len in 0..=6 {
+            let mut row: Vec<(u32, u32)> = (0..len).map(|k| (7, 8 + 3 * k as u32)).collect();
+            permutations(0, &mut row, &mut check);
+        }
+        for len in 0..=12 {
+            for _ in 0..200 {
+                let i = next() % 1000;
+                let mut js: Vec<u32> = (0..len).map(|_| i + 1 + next() % 5000).collect();
+                js.sort_unstable();
+                js.dedup();
+                let mut row: Vec<(u32, u32)> = js.iter().map(|&j| (i, j)).collect();
+                for k in (1..row.len()).rev() {
+                    row.swap(k, next() as usize % (k + 1));
+                }
+                check(&row);
+            }
+        }
+    }
+
+    #[test]
+    fn root_reduced_masses_four_at_a_time_are_the_scalar_ones_bitwise() {
+        let m: Vec<f64> = (0..97)
+            .map(|k| 1e-12 * (1.0 + (k as f64 * 0.37).sin().abs()))
+            .collect();
+        let pairs: Vec<(u32, u32)> = (0..95u32).flat_map(|i| [(i, i + 1), (i, i + 2)]).collect();
+        for len in [0, 1, 3, 4, 5, 8, 11, pairs.len()] {
+            let (mut vector, mut scalar) = (vec![0.0; len], vec![0.0; len]);
+            root_reduced_masses(
+                &pairs[..len],
+                &m,
+                &mut vector,
+                cfg!(target_arch = "x86_64") && std::arch::is_x86_feature_detected!("avx2"),
+            );
+            root_reduced_masses(&pairs[..len], &m, &mut scalar, false);
+            for (p, (&a, &b)) in vector.iter().zip(&scalar).enumerate() {
+                let (mi, mj) = (m[pairs[p].0 as usize], m[pairs[p].1 as usize]);
+                assert_eq!(a.to_bits(), b.to_bits());
+                assert!((b * b - mi * mj / (mi + mj)).abs() < 1e-15 * mi);
+            }
+        }
     }
 
     #[test]
