@@ -147,7 +147,8 @@ fn moved_beyond<S: Space>(space: &S, x: &[Vec3], reference: &[Vec3], limit: f64)
     }
 }
 
-/// The cell grid of one rebuild, with positions and radii in cell order.
+/// The cell grid of one rebuild, with positions and radii in cell order. Its axes, sizes and
+/// coordinates (and the x, y, z of the scans' comments) are the grid's ([`grid_axes`]).
 struct Grid<'a> {
     dims: [usize; 3],
     periodic: bool,
@@ -164,6 +165,16 @@ struct Grid<'a> {
     /// Scan with AVX2 (the machine has it and POPCNT; free-space distances).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     vector: bool,
+}
+
+/// A vector in the cell grid's axes: the grid's axis k is the physical axis 2 − k (its own
+/// inverse). The cells' memory order runs fastest along the grid's last axis, so the grid's cells
+/// follow the particles' numbering (`sim::spatial_order`: x fastest, then y, then z): the cells
+/// scanned in order meet their particles' rows in about increasing order, and the rebuild's
+/// scatter of the pairs into rows stays local. Distances are summed in the physical order (x,
+/// y, z), so the list is the same pairs as a grid in the physical axes finds.
+fn grid_axes(v: Vec3) -> Vec3 {
+    Vec3::new(v.z, v.y, v.x)
 }
 
 /// Entries past the last particle in the arrays the cell scan reads.
@@ -401,7 +412,9 @@ impl Grid<'_> {
             let ib = self.items[b];
             // SAFETY: `len` stays below the capacity reserved for this run
             unsafe { buf.add(len).write((ia.min(ib), ia.max(ib))) };
-            len += (d.norm_squared() < cut * cut) as usize;
+            // summed in the physical axes' order x, y, z (`grid_axes`)
+            let d2 = d.z * d.z + d.y * d.y + d.x * d.x;
+            len += (d2 < cut * cut) as usize;
         }
         // SAFETY: the first `len` entries are written
         unsafe { out.set_len(len) };
@@ -466,9 +479,10 @@ impl Grid<'_> {
                         });
                         let cut =
                             _mm256_add_pd(cut_a, _mm256_broadcast_sd(&*self.r.as_ptr().add(b)));
+                        // summed in the physical axes' order x, y, z (`grid_axes`)
                         let d2 = _mm256_add_pd(
-                            _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
-                            _mm256_mul_pd(d[2], d[2]),
+                            _mm256_add_pd(_mm256_mul_pd(d[2], d[2]), _mm256_mul_pd(d[1], d[1])),
+                            _mm256_mul_pd(d[0], d[0]),
                         );
                         let mut hit = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut));
                         if let Some(mask) = mask {
@@ -852,6 +866,8 @@ impl VerletList {
                 (lo, (hi - lo).add_scalar(1e-12 + reach * 1e-9))
             }
         };
+        // from here on in the grid's axes (`grid_axes`)
+        let (lo, ext) = (grid_axes(lo), grid_axes(ext));
         // cap the grid at ~8 cells per particle so a stray particle cannot blow up memory
         let max_cells = (8 * n).max(27) as f64;
         let mut cell = reach;
@@ -867,7 +883,7 @@ impl VerletList {
         let ncell = dims[0] * dims[1] * dims[2];
         let scale: [f64; 3] = [0, 1, 2].map(|k| dims[k] as f64 / ext[k]);
         let coord = |p: &Vec3, k: usize| -> usize {
-            let mut y = p[k] - lo[k];
+            let mut y = p[2 - k] - lo[k];
             if periodic.is_some() && !(0.0..ext[k]).contains(&y) {
                 // positions are kept in the box; this is for a caller that did not
                 y = y.rem_euclid(ext[k]);
@@ -908,9 +924,9 @@ impl VerletList {
         // contiguously, and the vector scan four candidates with one load per quantity
         let items = &self.cell_items[..n];
         let [cx, cy, cz] = &mut self.cell_x;
-        in_cell_order(cx, items, parallel, |j| x[j].x);
+        in_cell_order(cx, items, parallel, |j| x[j].z);
         in_cell_order(cy, items, parallel, |j| x[j].y);
-        in_cell_order(cz, items, parallel, |j| x[j].z);
+        in_cell_order(cz, items, parallel, |j| x[j].x);
         in_cell_order(&mut self.cell_r, items, parallel, |j| r[j]);
         let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
         #[cfg(target_arch = "x86_64")]
@@ -950,7 +966,9 @@ impl VerletList {
         let scan = |c: usize, out: &mut Vec<(u32, u32)>, high: &mut Vec<(u32, u32)>| {
             let cells = c * cells_per_chunk..ncell.min((c + 1) * cells_per_chunk);
             match &periodic {
-                Some(l) if !grid.shifts => grid.scan(&PeriodicSpace::new(*l), cells, out),
+                Some(l) if !grid.shifts => {
+                    grid.scan(&PeriodicSpace::new(grid_axes(*l)), cells, out)
+                }
                 _ => grid.scan(&FreeSpace, cells, out),
             }
             high.clear();
