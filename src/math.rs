@@ -47,6 +47,48 @@ const EXPM1_TAYLOR: [f64; 12] = [
     1.0 / 479001600.0,
     1.0 / 6227020800.0,
 ];
+/// The series Σ c_m r^m of [`EXPM1_TAYLOR`] (c_m the coefficient of r^m) by Estrin's scheme:
+/// pairs `c_2m + r c_2m+1`, then pairs of pairs with r², then with r⁴ and r⁸ (`splat` makes a
+/// coefficient a `T`). The terms are
+/// independent of each other until the last sums, so the longest chain is five dependent
+/// operations instead of Horner's eleven multiply–add pairs. That chain was the sintering law's
+/// bottleneck: four pairs' vector kernel waited on it (session 17: the sintering phases of the
+/// NiAl run 1.3× faster with a three-term Horner, an experiment, against the full one). `fma(a,
+/// b, x)` is `a + x · b` without fusing and `mul` a product, for a scalar and for four lanes
+/// alike, so both give the same bits.
+#[inline(always)]
+fn estrin<T: Copy>(
+    r: T,
+    splat: impl Fn(f64) -> T,
+    fma: impl Fn(T, T, T) -> T,
+    mul: impl Fn(T, T) -> T,
+) -> T {
+    let c = |m: usize| splat(EXPM1_TAYLOR[m]);
+    let r2 = mul(r, r);
+    let r4 = mul(r2, r2);
+    let r8 = mul(r4, r4);
+    let pair = |m: usize| fma(c(m), c(m + 1), r);
+    let (p01, p23, p45, p67, p89, p1011) = (pair(0), pair(2), pair(4), pair(6), pair(8), pair(10));
+    let p03 = fma(p01, p23, r2);
+    let p47 = fma(p45, p67, r2);
+    let p811 = fma(p89, p1011, r2);
+    let p07 = fma(p03, p47, r4);
+    fma(p07, p811, r8)
+}
+
+/// The first four terms of the series of [`estrin`], `c₀ + r (c₁ + r (c₂ + r c₃))`: for
+/// |r| < [`EXPM1_SHORT`] the omitted terms (below r⁴/720 ≈ 1.3·10⁻¹⁵) reach eʳ − 1 through
+/// r² q only, 10⁻¹⁸ of it at most.
+#[inline(always)]
+fn short_series<T: Copy>(r: T, splat: impl Fn(f64) -> T, fma: impl Fn(T, T, T) -> T) -> T {
+    let c = |m: usize| splat(EXPM1_TAYLOR[m]);
+    fma(c(0), fma(c(1), fma(c(2), c(3), r), r), r)
+}
+
+/// |x| below which [`expm1`] takes [`short_series`] instead of the whole one (2⁻¹⁰). In the NiAl
+/// run about half the sintering contacts have |x| = dt k / η this small (a large neck's η).
+const EXPM1_SHORT: f64 = 1.0 / 1024.0;
+
 /// Below this eˣ − 1 is −1 to the last bit (e⁻⁶⁰ ≈ 9·10⁻²⁷).
 const EXPM1_LOW: f64 = -60.0;
 /// Above this [`expm1`] returns +∞ (2^k must stay a normal double).
@@ -57,7 +99,8 @@ const EXPM1_HIGH: f64 = 709.0;
 /// sintering law's exact Maxwell update (eq. 15) gives the same bits in the scalar and the
 /// vector pair loop and on every machine (the C library picks its `expm1` by processor).
 ///
-/// x = k ln 2 + r with |r| ≤ ln 2 / 2; eʳ − 1 by its Taylor series to r¹³ (truncation below
+/// x = k ln 2 + r with |r| ≤ ln 2 / 2; eʳ − 1 by its Taylor series to r¹³ (by [`estrin`], or to r⁵
+/// by [`short_series`] for |x| < 2⁻¹⁰; truncation below
 /// 10⁻¹⁷ relative); then eˣ − 1 = (2^k − 1) + 2^k (eʳ − 1). ±0 and NaN are returned as given,
 /// −1 below −60, +∞ above 709 (where eˣ − 1 is within a factor 2.2 of overflowing).
 #[inline(always)]
@@ -66,10 +109,13 @@ pub fn expm1(x: f64) -> f64 {
     let t = x.clamp(EXPM1_LOW, EXPM1_HIGH);
     let k = (t * INV_LN2).round_ties_even();
     let r = (t - k * LN2_HI) - k * LN2_LO;
-    let mut q = EXPM1_TAYLOR[11];
-    for c in EXPM1_TAYLOR[..11].iter().rev() {
-        q = *c + r * q;
-    }
+    let fma = |a: f64, b: f64, x: f64| a + x * b;
+    let q = if t.abs() < EXPM1_SHORT {
+        // k = 0 and r = t here
+        short_series(r, |c| c, fma)
+    } else {
+        estrin(r, |c| c, fma, |a, b| a * b)
+    };
     let p = r + (r * r) * q;
     // 2^k from its exponent bits (k is an integer in −87 … 1023 here)
     let scale = f64::from_bits((((k + 1023.0) + 4503599627370496.0).to_bits()) << 52);
@@ -108,9 +154,14 @@ pub unsafe fn expm1_avx2(x: std::arch::x86_64::__m256d) -> std::arch::x86_64::__
             _mm256_sub_pd(t, _mm256_mul_pd(k, set(LN2_HI))),
             _mm256_mul_pd(k, set(LN2_LO)),
         );
-        let mut q = set(EXPM1_TAYLOR[11]);
-        for c in EXPM1_TAYLOR[..11].iter().rev() {
-            q = _mm256_add_pd(set(*c), _mm256_mul_pd(r, q));
+        let fma = |a, b, x| _mm256_add_pd(a, _mm256_mul_pd(x, b));
+        // the lanes' choice of series as the scalar one makes it; the whole series only when
+        // some lane needs it
+        let short = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(set(-0.0), t), set(EXPM1_SHORT));
+        let mut q = short_series(r, |c| set(c), fma);
+        if _mm256_movemask_pd(short) != 0b1111 {
+            let whole = estrin(r, |c| set(c), fma, |a, b| _mm256_mul_pd(a, b));
+            q = _mm256_blendv_pd(whole, q, short);
         }
         let p = _mm256_add_pd(r, _mm256_mul_pd(_mm256_mul_pd(r, r), q));
         let biased = _mm256_add_pd(_mm256_add_pd(k, set(1023.0)), set(4503599627370496.0));
@@ -144,6 +195,13 @@ mod tests {
             0.0, -0.0, 1e-310, -1e-310, 5e-324, 1e-300, -1e-20, 1e-17, -60.0,
         ];
         xs.extend([-61.0, -1e3, 709.0, 700.0, -0.5 * std::f64::consts::LN_2]);
+        // both sides of the short series' bound, and a sweep below it
+        for b in [EXPM1_SHORT, -EXPM1_SHORT] {
+            xs.extend([b, b.next_up(), b.next_down()]);
+        }
+        for _ in 0..20_000 {
+            xs.push((g.random::<f64>() * 2.0 - 1.0) * EXPM1_SHORT);
+        }
         for k in -90..=90 {
             let at = (k as f64 + 0.5) * std::f64::consts::LN_2;
             xs.extend([
