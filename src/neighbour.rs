@@ -570,7 +570,7 @@ fn sort_row(row: &mut [(u32, u32)]) {
     if n <= 4 {
         exchange!(0 1, 2 3, 0 2, 1 3, 1 2);
     } else {
-        // Batcher's odd–even merge sort of eight, 19 exchanges
+        // a network of 19 exchanges in six layers for eight
         exchange!(0 2, 1 3, 4 6, 5 7, 0 4, 1 5, 2 6, 3 7, 0 1, 2 3, 4 5, 6 7, 2 4, 3 5, 1 4, 3 6,
             1 2, 3 4, 5 6);
     }
@@ -1341,7 +1341,8 @@ mod tests {
 
     #[test]
     fn rows_of_any_length_are_sorted_by_j_as_the_standard_sort_sorts_them() {
-        // every permutation of rows up to six pairs, and shuffled rows up to twelve
+        // every permutation of rows up to eight pairs (the networks' sizes), and shuffled rows
+        // up to twelve
         let mut seed = 12345u64;
         let mut next = move || {
             seed = seed
@@ -1370,7 +1371,7 @@ mod tests {
             standard.sort_by_key(|q| q.1);
             assert_eq!(ours, standard, "{row:?}");
         };
-        for len in 0..=6 {
+        for len in 0..=8 {
             let mut row: Vec<(u32, u32)> = (0..len).map(|k| (7, 8 + 3 * k as u32)).collect();
             permutations(0, &mut row, &mut check);
         }
