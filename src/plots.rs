@@ -95,7 +95,7 @@ pub fn draw<DB: DrawingBackend>(
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    for (k, (name, a, b)) in chart.bands.iter().enumerate() {
+    for (k, (_, a, b)) in chart.bands.iter().enumerate() {
         let (a, b) = (a.max(x0), b.min(x1));
         if b <= a {
             continue;
@@ -103,13 +103,6 @@ pub fn draw<DB: DrawingBackend>(
         c.draw_series(std::iter::once(Rectangle::new(
             [(a, y0), (b, y1)],
             BAND_COLOURS[k % 2].filled(),
-        )))
-        .map_err(err)?;
-        let y_text = y1 - 0.04 * (y1 - y0) - if k % 2 == 1 { 0.05 * (y1 - y0) } else { 0.0 };
-        c.draw_series(std::iter::once(Text::new(
-            name.clone(),
-            (a + 0.01 * (x1 - x0), y_text),
-            (FAMILY, 13),
         )))
         .map_err(err)?;
     }
@@ -130,6 +123,24 @@ pub fn draw<DB: DrawingBackend>(
         .map_err(err)?
         .label(&s.label)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    // the phases' names last, each on a light box, so that a curve along the top of the
+    // chart (the axial stress at the applied pressure) does not run through them
+    let font: TextStyle = (FAMILY, 13).into_font().into();
+    for (k, (name, a, b)) in chart.bands.iter().enumerate() {
+        let (a, b) = (a.max(x0), b.min(x1));
+        if b <= a {
+            continue;
+        }
+        let y_text = y1 - 0.04 * (y1 - y0) - if k % 2 == 1 { 0.05 * (y1 - y0) } else { 0.0 };
+        let (w, h) = area.estimate_text_size(name, &font).map_err(err)?;
+        let (w, h) = (w as i32, h as i32);
+        c.draw_series(std::iter::once(
+            EmptyElement::at((a + 0.01 * (x1 - x0), y_text))
+                + Rectangle::new([(-2, -1), (w + 2, h + 1)], WHITE.mix(0.8).filled())
+                + Text::new(name.clone(), (0, 0), font.clone()),
+        ))
+        .map_err(err)?;
     }
     if chart.series.len() > 1 {
         c.configure_series_labels()
