@@ -883,7 +883,7 @@ impl VerletList {
         let ncell = dims[0] * dims[1] * dims[2];
         let scale: [f64; 3] = [0, 1, 2].map(|k| dims[k] as f64 / ext[k]);
         let coord = |p: &Vec3, k: usize| -> usize {
-            let mut y = p[2 - k] - lo[k];
+            let mut y = grid_axes(*p)[k] - lo[k];
             if periodic.is_some() && !(0.0..ext[k]).contains(&y) {
                 // positions are kept in the box; this is for a caller that did not
                 y = y.rem_euclid(ext[k]);
@@ -923,10 +923,9 @@ impl VerletList {
         // coordinates and radii in cell order: the scan reads each neighbour cell
         // contiguously, and the vector scan four candidates with one load per quantity
         let items = &self.cell_items[..n];
-        let [cx, cy, cz] = &mut self.cell_x;
-        in_cell_order(cx, items, parallel, |j| x[j].z);
-        in_cell_order(cy, items, parallel, |j| x[j].y);
-        in_cell_order(cz, items, parallel, |j| x[j].x);
+        for (k, v) in self.cell_x.iter_mut().enumerate() {
+            in_cell_order(v, items, parallel, |j| grid_axes(x[j])[k]);
+        }
         in_cell_order(&mut self.cell_r, items, parallel, |j| r[j]);
         let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
         #[cfg(target_arch = "x86_64")]
@@ -1296,7 +1295,7 @@ impl PairBlocks {
     /// The block size up to which the force loop keeps four blocks (from 4 · 4096 particles
     /// on): more blocks would only serve more than four threads, and each face between blocks
     /// costs its cross pairs (session 17: four blocks instead of thirteen at 5·10⁴ made a step
-    /// 1.04–1.06× faster with one thread and with two).
+    /// 1.04–1.07× faster with one thread and 1.04–1.09× with two).
     pub const FOUR_UP_TO: usize = 12_500;
 
     /// Particles per block for `n` particles: one block below [`PairBlocks::SEVERAL_FROM`]

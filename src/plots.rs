@@ -95,11 +95,16 @@ pub fn draw<DB: DrawingBackend>(
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    for (k, (_, a, b)) in chart.bands.iter().enumerate() {
-        let (a, b) = (a.max(x0), b.min(x1));
-        if b <= a {
-            continue;
-        }
+    // the phases within the x range, clipped to it, with their index (for the alternation)
+    let bands = || {
+        chart
+            .bands
+            .iter()
+            .enumerate()
+            .map(|(k, (name, a, b))| (k, name, a.max(x0), b.min(x1)))
+            .filter(|&(_, _, a, b)| b > a)
+    };
+    for (k, _, a, b) in bands() {
         c.draw_series(std::iter::once(Rectangle::new(
             [(a, y0), (b, y1)],
             BAND_COLOURS[k % 2].filled(),
@@ -127,11 +132,7 @@ pub fn draw<DB: DrawingBackend>(
     // the phases' names last, each on a light box, so that a curve along the top of the
     // chart (the axial stress at the applied pressure) does not run through them
     let font: TextStyle = (FAMILY, 13).into_font().into();
-    for (k, (name, a, b)) in chart.bands.iter().enumerate() {
-        let (a, b) = (a.max(x0), b.min(x1));
-        if b <= a {
-            continue;
-        }
+    for (k, name, a, _) in bands() {
         let y_text = y1 - 0.04 * (y1 - y0) - if k % 2 == 1 { 0.05 * (y1 - y0) } else { 0.0 };
         let (w, h) = area.estimate_text_size(name, &font).map_err(err)?;
         let (w, h) = (w as i32, h as i32);
