@@ -163,12 +163,36 @@ fn skipped_work(c: &mut Criterion) {
         *x -= Vec3::new(0.5 * side, 0.5 * side, 0.0);
     }
     let mut scratch = Vec::new();
+    // every particle visited (as the pass did before session 18), then the particles within the
+    // Verlet skin of a wall (as a run's pass visits them)
+    let all: Vec<u32> = (0..shifted.x.len() as u32).collect();
     c.bench_function("die wall pass: 1751 particles", |b| {
         b.iter(|| {
             black_box(sinterdem::forces::die_wall_forces(
                 &die,
                 &kv,
                 &shifted,
+                &all,
+                &mut f,
+                1.0,
+                &mut scratch,
+            ))
+        })
+    });
+    let mut near = Vec::new();
+    c.bench_function("listing the particles near a wall: 1751 particles", |b| {
+        b.iter(|| {
+            sinterdem::forces::list_near_walls(&die, &shifted, 2.8e-6, &mut near);
+            black_box(near.len())
+        })
+    });
+    c.bench_function("die wall pass: the particles near a wall", |b| {
+        b.iter(|| {
+            black_box(sinterdem::forces::die_wall_forces(
+                &die,
+                &kv,
+                &shifted,
+                &near,
                 &mut f,
                 1.0,
                 &mut scratch,

@@ -370,8 +370,9 @@ pub fn vary(
     Ok(out)
 }
 
-/// The table `sinterdem bench --vary` prints.
-pub fn table(path: &str, results: &[VariantResult]) -> String {
+/// The table `sinterdem bench --vary` prints; the pipeline's own value (`default`) is marked
+/// with a `*`.
+pub fn table(path: &str, results: &[VariantResult], default: Option<&str>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -387,11 +388,16 @@ pub fn table(path: &str, results: &[VariantResult]) -> String {
         "radial"
     );
     for r in results {
+        let value = if is_default(&r.value, default) {
+            format!("{} *", r.value)
+        } else {
+            r.value.clone()
+        };
         if let Some(f) = &r.failure {
             let _ = writeln!(
                 s,
                 "{:<28} {:>9.2} {:>14.3e}   failed: {}",
-                r.value,
+                value,
                 r.seconds,
                 r.particle_steps,
                 f.chars().take(90).collect::<String>()
@@ -405,7 +411,7 @@ pub fn table(path: &str, results: &[VariantResult]) -> String {
         let _ = writeln!(
             s,
             "{:<28} {:>9.2} {:>14.3e} {:>11.2e} {:>9.3}% {:>9.3}%   {next}",
-            r.value,
+            value,
             r.seconds,
             r.particle_steps,
             r.density_error,
@@ -413,15 +419,36 @@ pub fn table(path: &str, results: &[VariantResult]) -> String {
             100.0 * r.radial_error
         );
     }
+    if results.iter().any(|r| is_default(&r.value, default)) {
+        let _ = writeln!(s, "* the pipeline's own {path}");
+    }
     s
 }
 
-/// Write `results` as CSV (and a plot with the `plots` feature) into `dir`.
+/// Whether `value` is the pipeline's own setting `default` (the same RON text but for
+/// spaces).
+pub fn is_default(value: &str, default: Option<&str>) -> bool {
+    let bare = |s: &str| s.chars().filter(|c| !c.is_whitespace()).collect::<String>();
+    default.is_some_and(|d| bare(d) == bare(value))
+}
+
+/// A variant's value as a plot labels it: the number of a one-field setting
+/// (`Auto(period_fraction: 0.0126)` → `0.0126`), else the value.
+pub fn short_label(value: &str) -> String {
+    match value.rsplit_once(':') {
+        Some((_, tail)) if !value.contains(',') => tail.trim().trim_end_matches(')').trim().into(),
+        _ => value.trim().into(),
+    }
+}
+
+/// Write `results` as CSV (and a plot with the `plots` feature) into `dir`. `default` is the
+/// pipeline's own value of `path` (RON text), which the plot marks.
 pub fn write(
     dir: &Path,
     name: &str,
     path: &str,
     results: &[VariantResult],
+    default: Option<&str>,
 ) -> std::io::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut text = String::from(
@@ -448,16 +475,35 @@ pub fn write(
     let mut files = vec![csv];
     #[cfg(feature = "plots")]
     {
-        use crate::plots::{Chart, Series, write_figure};
+        use crate::plots::{Chart, Mark, Series, write_figure};
+        // in the order of cost (particle-steps, which do not scatter with the host's load as
+        // the wall times do); the reference (error 0) has no point on a log scale
+        let mut ok: Vec<&VariantResult> = results.iter().filter(|r| r.failure.is_none()).collect();
+        ok.sort_by(|a, b| a.particle_steps.total_cmp(&b.particle_steps));
         let pts = |f: &dyn Fn(&VariantResult) -> f64| -> Vec<(f64, f64)> {
-            let mut v: Vec<(f64, f64)> = results
-                .iter()
-                .filter(|r| r.failure.is_none() && f(r) > 0.0 && f(r).is_finite())
+            ok.iter()
+                .filter(|r| f(r) > 0.0 && f(r).is_finite())
                 .map(|r| (r.seconds.log10(), f(r).log10()))
-                .collect();
-            v.sort_by(|a, b| a.0.total_cmp(&b.0));
-            v
+                .collect()
         };
+        let most = ok.last().map(|r| r.particle_steps);
+        let marks = ok
+            .iter()
+            .map(|r| {
+                let strong = is_default(&r.value, default);
+                let label = short_label(&r.value);
+                let label = match (strong, Some(r.particle_steps) == most) {
+                    (true, _) => format!("{label} (default)"),
+                    (false, true) => format!("{label} (reference)"),
+                    _ => label,
+                };
+                Mark {
+                    label,
+                    x: r.seconds.log10(),
+                    strong,
+                }
+            })
+            .collect();
         let chart = Chart {
             title: format!("Error against run time, varying {path}"),
             x_label: "log10 wall time [s]".into(),
@@ -479,7 +525,9 @@ pub fn write(
                     colour: plotters::style::RGBColor(31, 119, 180),
                 },
             ],
-            bands: vec![],
+            marks,
+            dots: true,
+            ..Default::default()
         };
         match write_figure(
             &dir.join(format!("{name}_bench")),
@@ -508,6 +556,20 @@ mod tests {
         };
         s.stress[(2, 2)] = axial;
         s
+    }
+
+    #[test]
+    fn the_pipelines_own_value_is_found_whatever_its_spacing_and_labelled_by_its_number() {
+        let own = Some("Auto(period_fraction: 0.0126)");
+        assert!(is_default("Auto(period_fraction:0.0126)", own));
+        assert!(!is_default("Auto(period_fraction: 0.004)", own));
+        assert!(!is_default("1e13", None));
+        assert_eq!(short_label("Auto(period_fraction: 0.0126)"), "0.0126");
+        assert_eq!(short_label(" 1e13 "), "1e13");
+        assert_eq!(
+            short_label("Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e12)"),
+            "Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e12)"
+        );
     }
 
     #[test]

@@ -382,12 +382,18 @@ fn command(cli: Cli) -> ExitCode {
                         .collect();
                     let results =
                         sinterdem::bench::vary(&loaded, path, &values, &mut |m| eprintln!("{m}"))?;
-                    print!("{}", sinterdem::bench::table(path, &results));
-                    let files =
-                        sinterdem::bench::write(&out, &loaded.pipeline.name, path, &results)
-                            .map_err(|e| sinterdem::RunError {
-                                message: format!("cannot write the bench results: {e}"),
-                            })?;
+                    let default = sinterdem::ron_edit::value_at(&loaded.source, path);
+                    print!("{}", sinterdem::bench::table(path, &results, default));
+                    let files = sinterdem::bench::write(
+                        &out,
+                        &loaded.pipeline.name,
+                        path,
+                        &results,
+                        default,
+                    )
+                    .map_err(|e| sinterdem::RunError {
+                        message: format!("cannot write the bench results: {e}"),
+                    })?;
                     for f in files {
                         println!("wrote {}", f.display());
                     }

@@ -32,6 +32,7 @@ pub struct Series {
 }
 
 /// One chart.
+#[derive(Default)]
 pub struct Chart {
     /// Title.
     pub title: String,
@@ -43,6 +44,23 @@ pub struct Chart {
     pub series: Vec<Series>,
     /// Shaded x intervals with labels (phases).
     pub bands: Vec<(String, f64, f64)>,
+    /// Vertical lines at measured x values with their labels; a strong one is drawn dark (the
+    /// setting chosen as the default), the others light.
+    pub marks: Vec<Mark>,
+    /// Each point drawn as a dot too (a few measured points rather than a sampled curve).
+    pub dots: bool,
+    /// Where the legend goes (lower right when `None`).
+    pub legend: Option<SeriesLabelPosition>,
+}
+
+/// A vertical line of a [`Chart`] at `x`, labelled at the top.
+pub struct Mark {
+    /// Label text.
+    pub label: String,
+    /// Position on the x axis.
+    pub x: f64,
+    /// Drawn dark and thick (else light).
+    pub strong: bool,
 }
 
 const COLOURS: [RGBColor; 4] = [
@@ -70,6 +88,38 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The corner of the plot with the fewest points (and, in the lower corners, mark labels) for
+/// the legend: a box of 35 % of the width and 30 % of the height each. Ties go to the lower
+/// right, then the upper right, upper left, lower left.
+fn emptiest_corner(
+    chart: &Chart,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> SeriesLabelPosition {
+    use SeriesLabelPosition::*;
+    let (wx, wy) = (0.35 * (x1 - x0), 0.30 * (y1 - y0));
+    let points = chart.series.iter().flat_map(|s| s.points.iter().copied());
+    let count = |right: bool, upper: bool| {
+        let in_x = |x: f64| if right { x > x1 - wx } else { x < x0 + wx };
+        let in_y = |y: f64| if upper { y > y1 - wy } else { y < y0 + wy };
+        let marks = if upper {
+            0
+        } else {
+            chart.marks.iter().filter(|m| in_x(m.x)).count()
+        };
+        points.clone().filter(|&(x, y)| in_x(x) && in_y(y)).count() + marks
+    };
+    [
+        (LowerRight, count(true, false)),
+        (UpperRight, count(true, true)),
+        (UpperLeft, count(false, true)),
+        (LowerLeft, count(false, false)),
+    ]
+    .into_iter()
+    .min_by_key(|&(_, n)| n)
+    .map_or(LowerRight, |(p, _)| p)
+}
+
 /// Draw `chart` into `area`.
 pub fn draw<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -80,7 +130,8 @@ pub fn draw<DB: DrawingBackend>(
         chart
             .series
             .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.0)),
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .chain(chart.marks.iter().map(|m| m.x)),
     );
     let (y0, y1) = range(
         chart
@@ -119,6 +170,34 @@ pub fn draw<DB: DrawingBackend>(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
+    let font: TextStyle = (FAMILY, 13).into_font().into();
+    // the marks' labels just above the x axis, centred on their line but kept inside the plot
+    let px = c.plotting_area().get_pixel_range().0;
+    for m in &chart.marks {
+        let style = if m.strong {
+            RGBColor(60, 60, 60).stroke_width(2)
+        } else {
+            RGBColor(150, 150, 150).stroke_width(1)
+        };
+        c.draw_series(std::iter::once(PathElement::new(
+            vec![(m.x, y0), (m.x, y1)],
+            style,
+        )))
+        .map_err(err)?;
+        let (w, h) = area.estimate_text_size(&m.label, &font).map_err(err)?;
+        let (w, h) = (w as i32, h as i32);
+        let at = c.backend_coord(&(m.x, y0)).0;
+        let left = (at - w / 2).clamp(px.start + 3, (px.end - w - 3).max(px.start + 3)) - at;
+        c.draw_series(std::iter::once(
+            EmptyElement::at((m.x, y0))
+                + Rectangle::new(
+                    [(left - 2, -h - 6), (left + w + 2, -4)],
+                    WHITE.mix(0.85).filled(),
+                )
+                + Text::new(m.label.clone(), (left, -h - 5), font.clone()),
+        ))
+        .map_err(err)?;
+    }
     for s in &chart.series {
         let colour = s.colour;
         c.draw_series(LineSeries::new(
@@ -128,10 +207,13 @@ pub fn draw<DB: DrawingBackend>(
         .map_err(err)?
         .label(&s.label)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        if chart.dots {
+            c.draw_series(s.points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+                .map_err(err)?;
+        }
     }
     // the phases' names last, each on a light box, so that a curve along the top of the
     // chart (the axial stress at the applied pressure) does not run through them
-    let font: TextStyle = (FAMILY, 13).into_font().into();
     for (k, name, a, _) in bands() {
         let y_text = y1 - 0.04 * (y1 - y0) - if k % 2 == 1 { 0.05 * (y1 - y0) } else { 0.0 };
         let (w, h) = area.estimate_text_size(name, &font).map_err(err)?;
@@ -148,7 +230,12 @@ pub fn draw<DB: DrawingBackend>(
             .label_font((FAMILY, 14))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
+            .position(
+                chart
+                    .legend
+                    .clone()
+                    .unwrap_or_else(|| emptiest_corner(chart, (x0, x1), (y0, y1))),
+            )
             .draw()
             .map_err(err)?;
     }
@@ -245,6 +332,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                     s.temperature - 273.15
                 })],
                 bands: bands.clone(),
+                ..Default::default()
             },
             Chart {
                 title: "Applied pressure".into(),
@@ -252,6 +340,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                 y_label: "pressure [MPa]".into(),
                 series: vec![series("pressure", 0, samples, |s| s.pressure * mpa)],
                 bands: bands.clone(),
+                ..Default::default()
             },
         ],
         (2, 1),
@@ -267,6 +356,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                 s.relative_density
             })],
             bands: bands.clone(),
+            ..Default::default()
         }],
         (1, 1),
         (1000, 600),
@@ -283,6 +373,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                 series("−σrr", 2, samples, |s| -s.radial() * mpa),
             ],
             bands: bands.clone(),
+            ..Default::default()
         }],
         (1, 1),
         (1000, 600),
@@ -301,6 +392,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                 })
                 .collect(),
             bands,
+            ..Default::default()
         }],
         (1, 1),
         (1000, 600),
@@ -338,6 +430,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                         },
                     ],
                     bands: vec![],
+                    ..Default::default()
                 },
                 Chart {
                     title: "Layer density".into(),
@@ -354,6 +447,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                         colour: COLOURS[2],
                     }],
                     bands: vec![],
+                    ..Default::default()
                 },
             ];
             if !f.rings.is_empty() {
@@ -388,6 +482,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                         },
                     ],
                     bands: vec![],
+                    ..Default::default()
                 });
                 charts.push(Chart {
                     title: "Ring density".into(),
@@ -404,6 +499,7 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
                         colour: COLOURS[2],
                     }],
                     bands: vec![],
+                    ..Default::default()
                 });
             }
             let rows = charts.len().div_ceil(2);

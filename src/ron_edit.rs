@@ -178,6 +178,14 @@ pub fn find_path(source: &str, path: &str) -> Option<usize> {
     }
 }
 
+/// The RON text of the value at `path`, if the source states it.
+pub fn value_at<'a>(source: &'a str, path: &str) -> Option<&'a str> {
+    match walk(source, path) {
+        Walk::Found(a, b) => Some(&source[a..b]),
+        _ => None,
+    }
+}
+
 /// Apply one `PATH=VALUE` override. VALUE is RON text; a bare word replacing a string
 /// is quoted for convenience. A missing field of an existing struct is inserted.
 pub fn apply_override(source: &str, assignment: &str) -> Result<String, String> {
@@ -248,6 +256,16 @@ mod tests {
     fn override_of_unknown_path_is_an_error() {
         assert!(apply_override(SRC, "nothing.here=1").is_err());
         assert!(apply_override(SRC, "novalue").is_err());
+    }
+
+    #[test]
+    fn value_at_gives_the_stated_value_and_nothing_for_an_absent_field() {
+        assert_eq!(
+            value_at(SRC, "integrator.time_step"),
+            Some("Auto(safety: 0.2)")
+        );
+        assert_eq!(value_at(SRC, "phases.1.pressure"), Some("3.0e7"));
+        assert_eq!(value_at(SRC, "phases.1.temperature"), None);
     }
 
     #[test]

@@ -6,7 +6,8 @@ use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
 use crate::forces::{
-    PairKernel, PairStep, PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces,
+    NearWalls, PairKernel, PairStep, PairTally, SolverBodies, WallTally, die_wall_forces,
+    pair_forces,
 };
 use crate::math::{Mat3, Vec3, principal_values};
 use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_volume, stresses};
@@ -222,6 +223,7 @@ impl Plugin for StepPlugin {
             .init_resource::<ComponentsStale>()
             .init_resource::<Sample>()
             .init_resource::<SolverBodies>()
+            .init_resource::<NearWalls>()
             .init_resource::<ContactList>();
         app.add_systems(
             PhysicsStep,
@@ -477,6 +479,8 @@ fn wall_forces(
     mut tally: ResMut<StepTally>,
     process: Res<Process>,
     material: Res<MaterialRes>,
+    // the Verlet list's displacements bound when the particles near a wall are listed again
+    (verlet, mut near): (Res<VerletList>, ResMut<NearWalls>),
     mut scratch: Local<Vec<[f64; 3]>>,
 ) {
     let Walls::Die(die) = &mut *walls else { return };
@@ -484,11 +488,13 @@ fn wall_forces(
         material: &material.0,
         temperature: process.temperature,
     });
+    let near = near.update(&die.geometry, &bodies, &verlet);
     let mut f = std::mem::take(&mut bodies.f);
     let t = die_wall_forces(
         &die.geometry,
         &law,
         &bodies,
+        near,
         &mut f,
         process.mass_scaling,
         &mut scratch,

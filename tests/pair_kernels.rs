@@ -506,8 +506,18 @@ fn two_threads_sharing_the_die_wall_pass_give_the_one_thread_forces_and_sums_bit
                 .map(|i| Vec3::new(1e-3 * i as f64, -2e-3, 0.5))
                 .collect();
             let mut scratch = vec![];
-            let t =
-                sinterdem::forces::die_wall_forces(&die, &kv, &bodies, &mut f, 3.0, &mut scratch);
+            // the particles near a wall, split unevenly between the halves
+            let mut near = vec![];
+            sinterdem::forces::list_near_walls(&die, &bodies, 2.8e-6, &mut near);
+            let t = sinterdem::forces::die_wall_forces(
+                &die,
+                &kv,
+                &bodies,
+                &near,
+                &mut f,
+                3.0,
+                &mut scratch,
+            );
             (f, t, scratch.len())
         })
     };
