@@ -25,8 +25,9 @@ use bevy_state::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Verlet skin as a fraction of the smallest radius (3 µm for the benchmark's 7 µm spheres,
-/// as the LAMMPS and LIGGGHTS runs of `bench/CASE.md` use).
+/// Verlet skin as a fraction of the smallest radius (2.8 µm for the benchmark's 7 µm spheres,
+/// near the 3 µm of the LAMMPS and LIGGGHTS runs of `bench/CASE.md`). The die walls' list
+/// (`forces::NearWalls`) takes the particles within it of a wall.
 pub const SKIN: f64 = 0.4;
 
 /// Solid fraction of the random loose cloud a generated powder starts from.
