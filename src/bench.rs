@@ -473,6 +473,8 @@ pub fn write(
     std::fs::write(&csv, text)?;
     #[allow(unused_mut)]
     let mut files = vec![csv];
+    #[cfg(not(feature = "plots"))]
+    let _ = default;
     #[cfg(feature = "plots")]
     {
         use crate::plots::{Chart, Mark, Series, write_figure};

@@ -92,6 +92,14 @@ fn the_pass_over_the_particles_near_a_wall_gives_the_forces_and_sums_of_the_pass
             assert_eq!(a.to_bits(), b.to_bits(), "the sums, the particles {what}");
         }
     }
+    // the largest overlap over the radius, every contact's division taken (the pass divides
+    // only where the largest can grow)
+    let mut largest = 0.0f64;
+    sinterdem::forces::die_wall_contacts(&die, &kv, &bodies, 3.0, |i, _, _, _, u| {
+        largest = largest.max(u / bodies.r[i]);
+    });
+    assert!(largest > 0.0);
+    assert_eq!(t_all.max_relative_overlap.to_bits(), largest.to_bits());
     // a list that leaves out a touching particle loses its force (the test can fail)
     let (f_short, _) = pass(&contacts[1..]);
     assert!(bits(&f_short) != bits(&f_all));

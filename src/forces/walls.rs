@@ -145,7 +145,12 @@ fn wall_pass(
         |i, wall, _, fv, u| {
             f[i - first] += fv;
             t.contacts += 1;
-            t.max_relative_overlap = t.max_relative_overlap.max(u / bodies.r[i]);
+            // the division only where u / r can exceed the largest so far: fl(u / r) > m needs
+            // u > m r (1 − ε) in exact arithmetic, which u ≥ m r (1 − 2⁻⁵⁰) keeps (for m ≥ 0)
+            let r = bodies.r[i];
+            if u >= t.max_relative_overlap * r * (1.0 - f64::EPSILON * 4.0) {
+                t.max_relative_overlap = t.max_relative_overlap.max(u / r);
+            }
             t.top_contacts += (wall == WallKind::Top) as usize;
             term(i - first, wall, fv);
         },
