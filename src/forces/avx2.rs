@@ -435,11 +435,9 @@ pub(super) unsafe fn sintering<const COMMIT: bool>(
             // the permanent overlap a step leaves: u − F_e / k, or at the equilibrium neck
             // u − F / k (the bond's force continuous)
             let eq = _mm256_cmp_pd::<_CMP_GE_OQ>(neck, a_eq);
-            let kept = _mm256_blendv_pd(
-                _mm256_sub_pd(u, _mm256_div_pd(spring, k)),
-                _mm256_sub_pd(u, _mm256_div_pd(total, k)),
-                eq,
-            );
+            // one division: each lane divides the force it keeps, the same bits as dividing
+            // both and choosing after
+            let kept = _mm256_sub_pd(u, _mm256_div_pd(_mm256_blendv_pd(spring, total, eq), k));
             let (mut now, mut rest_after) = ([0.0; 4], [0.0; 4]);
             _mm256_storeu_pd(now.as_mut_ptr(), u);
             _mm256_storeu_pd(rest_after.as_mut_ptr(), kept);
