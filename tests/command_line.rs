@@ -271,3 +271,59 @@ fn every_pair_kernel_gives_the_same_contacts_and_an_unknown_one_exits_2() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--kernel") && err.contains("avx2"), "{err}");
 }
+
+#[test]
+fn vary_stars_the_pipelines_own_value_and_writes_each_variants_errors_against_the_costliest() {
+    let dir = scratch("vary");
+    let file = common::project("tests/pipelines/small_die.ron");
+    // the pipeline states `Auto(safety: 0.2)`: the same value spaced otherwise is its own
+    let (code, out, err) = sinterdem(&[
+        "bench",
+        file.to_str().unwrap(),
+        "--vary",
+        "integrator.time_step=Auto(safety:0.2);Auto(safety: 0.3)",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let row = |value: &str| {
+        out.lines()
+            .find(|l| l.starts_with(value))
+            .map(str::to_owned)
+    };
+    assert!(row("Auto(safety:0.2) *").is_some(), "{out}");
+    assert!(
+        row("Auto(safety: 0.3) ").is_some_and(|l| !l.contains('*')),
+        "{out}"
+    );
+    assert!(
+        out.contains("* the pipeline's own integrator.time_step"),
+        "{out}"
+    );
+    let csv = std::fs::read_to_string(dir.join("small_die_bench.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    // columns after the quoted value: wall, particle-steps, density, axial, radial errors
+    let number = |r: &[&str], k: usize| r[k].parse::<f64>().unwrap();
+    let (reference, coarse) = (&rows[0], &rows[1]);
+    assert!(
+        number(reference, 3) > number(coarse, 3),
+        "the smaller safety takes more steps"
+    );
+    assert_eq!([4, 5, 6].map(|k| number(reference, k)), [0.0; 3]);
+    for k in 4..=6 {
+        let e = number(coarse, k);
+        assert!(e > 0.0 && e < 1.0, "error column {k}: {e}");
+    }
+    #[cfg(feature = "plots")]
+    assert!(
+        std::fs::metadata(dir.join("small_die_bench.png"))
+            .unwrap()
+            .len()
+            > 10_000
+    );
+}
