@@ -160,6 +160,17 @@ pub struct ThreadTiming {
     /// same round: bursts next to each other see the same state of a shared machine, so this
     /// holds still where the totals drift with the host's speed.
     pub median_burst_speedup: f64,
+    /// The lower and upper quartiles of those rounds' speed-ups: how far the host's state
+    /// scattered them.
+    pub burst_speedup_quartiles: (f64, f64),
+}
+
+/// The lower quartile, the median and the upper quartile of `sorted` (ascending, not empty),
+/// each the entry at that fraction of the length (rounded down), as the median of an even
+/// count is taken as its upper middle entry.
+pub fn quartiles(sorted: &[f64]) -> (f64, f64, f64) {
+    let at = |q: usize| sorted[(sorted.len() * q / 4).min(sorted.len() - 1)];
+    (at(1), at(2), at(3))
 }
 
 /// Time `steps` steps of the first phase (after `warm` untimed ones) once for each entry of
@@ -201,6 +212,7 @@ pub fn kernel_interleaved(
             fastest_burst_ns: f64::INFINITY,
             stages: [0.0; StepSet::COUNT],
             median_burst_speedup: 1.0,
+            burst_speedup_quartiles: (1.0, 1.0),
         })
         .collect();
     // each count's burst times over the first count's, round by round
@@ -227,7 +239,9 @@ pub fn kernel_interleaved(
     let per = 1e9 / (n * steps.max(1) as f64);
     for (o, mut r) in out.iter_mut().zip(ratios) {
         r.sort_by(f64::total_cmp);
-        o.median_burst_speedup = r[r.len() / 2];
+        let (low, median, high) = quartiles(&r);
+        o.median_burst_speedup = median;
+        o.burst_speedup_quartiles = (low, high);
         o.ns_per_particle_step = o.seconds * per;
         o.stages.iter_mut().for_each(|t| *t *= per);
     }
@@ -558,6 +572,14 @@ mod tests {
         };
         s.stress[(2, 2)] = axial;
         s
+    }
+
+    #[test]
+    fn quartiles_are_the_entries_at_a_quarter_a_half_and_three_quarters_of_the_sorted_list() {
+        let v: Vec<f64> = (1..=8).map(f64::from).collect();
+        assert_eq!(quartiles(&v), (3.0, 5.0, 7.0));
+        assert_eq!(quartiles(&[2.0]), (2.0, 2.0, 2.0));
+        assert_eq!(quartiles(&[1.0, 2.0, 3.0]), (1.0, 2.0, 3.0));
     }
 
     #[test]

@@ -291,14 +291,16 @@ fn command(cli: Cli) -> ExitCode {
                     let first = timings[0].ns_per_particle_step;
                     for t in &timings {
                         println!(
-                            "{}: {} thread{}: {:.1} ns per particle-step over {steps} steps (fastest burst of 50: {:.1}), speed-up {:.2} (median of the rounds' bursts: {:.2})",
+                            "{}: {} thread{}: {:.1} ns per particle-step over {steps} steps (fastest burst of 50: {:.1}), speed-up {:.2} (median of the rounds' bursts: {:.2}, middle half {:.2}–{:.2})",
                             loaded.pipeline.name,
                             t.threads,
                             if t.threads == 1 { "" } else { "s" },
                             t.ns_per_particle_step,
                             t.fastest_burst_ns,
                             first / t.ns_per_particle_step,
-                            t.median_burst_speedup
+                            t.median_burst_speedup,
+                            t.burst_speedup_quartiles.0,
+                            t.burst_speedup_quartiles.1
                         );
                     }
                     // the stages that cost at least 1 % with one of the counts

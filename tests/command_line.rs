@@ -215,7 +215,10 @@ fn bench_prints_time_by_stage_and_the_processor_and_compares_thread_counts() {
     assert!(
         lines.len() >= 3
             && lines[0].contains("1 thread:")
-            && lines[0].contains("speed-up 1.00 (median of the rounds' bursts: 1.00)")
+            // the first count against itself: every round's ratio is 1
+            && lines[0].contains(
+                "speed-up 1.00 (median of the rounds' bursts: 1.00, middle half 1.00–1.00)"
+            )
             && lines[1].contains("2 threads:"),
         "{out}"
     );
