@@ -47,10 +47,13 @@ fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
         .collect()
 }
 
-/// The particles touching a wall now.
+/// The particles touching a wall now, as the contact code finds them (increasing, each once).
 fn touching(die: &DieGeometry, bodies: &SolverBodies) -> Vec<u32> {
-    let mut t = vec![];
-    list_near_walls(die, bodies, 0.0, &mut t);
+    let mut t: Vec<u32> = vec![];
+    sinterdem::forces::die_wall_contacts(die, &law(), bodies, 1.0, |i, _, _, _, _| {
+        t.push(i as u32)
+    });
+    t.dedup();
     t
 }
 

@@ -254,20 +254,23 @@ pub fn die_wall_forces(
 /// margin of 0 lists the particles that touch a wall (the tests of [`die_wall_contacts`]).
 pub fn list_near_walls(die: &DieGeometry, bodies: &SolverBodies, margin: f64, out: &mut Vec<u32>) {
     out.clear();
-    out.reserve(bodies.x.len());
-    let (buf, mut len) = (out.as_mut_ptr(), 0);
-    for (i, (x, &r)) in bodies.x.iter().zip(&bodies.r).enumerate() {
-        // ρ > R − r − margin, as the die wall's test ρ² > (R − r)² is written
-        let inner = die.radius - r - margin;
-        let near = (inner <= 0.0 || x.x * x.x + x.y * x.y > inner * inner)
-            | (x.z < r + margin)
-            | (x.z + r > die.top - margin);
-        // SAFETY: at most one entry per particle, within the capacity reserved above
-        unsafe { buf.add(len).write(i as u32) };
-        len += near as usize;
-    }
-    // SAFETY: the first `len` entries are written
-    unsafe { out.set_len(len) };
+    // made at Verlet builds and after the punch travelled most of the skin, not every step:
+    // the plain filter is cheap enough
+    out.extend(
+        bodies
+            .x
+            .iter()
+            .zip(&bodies.r)
+            .enumerate()
+            .filter(|&(_, (x, &r))| {
+                // ρ > R − r − margin, as the die wall's test ρ² > (R − r)² is written
+                let inner = die.radius - r - margin;
+                (inner <= 0.0 || x.x * x.x + x.y * x.y > inner * inner)
+                    || x.z < r + margin
+                    || x.z + r > die.top - margin
+            })
+            .map(|(i, _)| i as u32),
+    );
 }
 
 /// The particles that can touch a die wall before the next listing: a Verlet list for the
@@ -290,7 +293,7 @@ pub struct NearWalls {
 }
 
 /// What a listing of [`NearWalls`] was made for.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 struct Listing {
     build: u64,
     n: usize,
