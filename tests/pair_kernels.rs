@@ -304,9 +304,9 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
 }
 
 /// One thread against two on the 10000-particle packing, whose force loop has three blocks: each
-/// thread keeps the particles on its side of the split, which falls inside a block (shared as
-/// a single block is) at a fifth, half and four fifths of the pairs, or on a block's first
-/// row; each thread adds its particles' cross slots, the second those written by the first
+/// thread keeps the particles on its side of the split, which falls inside a block (shared
+/// between them) at a fifth, half and four fifths of the pairs and in the middle of the last block's,
+/// or on a block's first row; each thread adds its particles' cross slots, the second those written by the first
 /// last.
 fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     law: &L,
@@ -320,13 +320,29 @@ fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     let first = list.row_start[size] as f64;
     assert!(list.row_start[size + 1] as f64 > first);
     let on_boundary = (first + 0.5) / list.pairs.len() as f64;
+    // the middle of the last block's pairs
+    let total = list.pairs.len() as f64;
+    assert_eq!(10000usize.div_ceil(size), 3, "three blocks");
+    let in_last = (list.row_start[2 * size] as f64 + total) / 2.0 / total;
     let check = |what: &str, share: f64, one: &ContactList, two: &ContactList| {
         let split = &two.blocks.split;
         assert!(
-            one.blocks.pair_force.is_empty() && !two.blocks.pair_force.is_empty(),
-            "{what}: two threads share the split block, one does not"
+            !one.blocks.split.built && split.built,
+            "{what}: two threads split the rows, one does not"
         );
         assert!(!two.blocks.pending, "{what}: the cross slots are added");
+        let last_block = split.row >= (two.row_start.len() - 2) / size * size;
+        assert_eq!(
+            last_block,
+            share == in_last,
+            "{what}: only the split at {in_last} falls in the last block"
+        );
+        if last_block {
+            assert!(
+                two.blocks.pair_force.len() >= two.pairs.len() - two.row_start[split.row] as usize,
+                "{what}: the second task keeps its part's pair forces"
+            );
+        }
         if share == on_boundary {
             assert_eq!(split.row, size, "{what}: the split on a block's first row");
             assert!(split.crossing.is_empty(), "{what}: nothing crosses inside");
@@ -339,7 +355,9 @@ fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
         }
         assert!(!split.dependent.is_empty(), "{what}: slots cross the split");
     };
-    let shares = [0.2, 0.5, 0.8, on_boundary];
+    // in the last block the second task has no block after the split block to compute first,
+    // so it keeps its part's pair forces while the first computes
+    let shares = [0.2, 0.5, 0.8, in_last, on_boundary];
     splits_agree::<L, S, COMMIT>((law, space), 10000, &shares, what, check);
 }
 
