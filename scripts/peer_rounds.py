@@ -73,7 +73,9 @@ def run_sinterdem(binary, n, m, threads):
     kernel = line.rsplit("pair kernel ", 1)[-1].strip()
     cpu = next((l.split("processor: ", 1)[1].strip() for l in out.stdout.splitlines()
                 if l.startswith("  processor: ")), "unknown processor")
-    return ns, contacts, kernel, cpu
+    # with more than one thread: how far apart the host put the cores (ns), else ""
+    trip = re.search(r"core-to-core round trip: ([0-9.]+) ns", out.stdout)
+    return ns, contacts, kernel, cpu, trip.group(1) if trip else ""
 
 
 def main():
@@ -93,7 +95,7 @@ def main():
         sys.exit(f"no LAMMPS executable '{a.lmp}': apt-get install lammps, or --lmp PATH")
     if not os.access(a.binary, os.X_OK):
         sys.exit(f"no sinterdem binary at {a.binary}: cargo build --release")
-    measured = []  # (round, N, M, code, threads, ns, contacts, kernel)
+    measured = []  # (round, N, M, code, threads, ns, contacts, kernel, round trip ns)
     cpu = None  # as `sinterdem bench` names it
     with tempfile.TemporaryDirectory() as tmp:
         data = {}
@@ -104,35 +106,37 @@ def main():
             for n in sizes:
                 m = STEPS[n]
                 ns, c = run_lammps(a.lmp, data[n], n, m)
-                measured.append((r, n, m, "lammps", 1, ns, c, ""))
+                measured.append((r, n, m, "lammps", 1, ns, c, "", ""))
                 line = f"round {r} N {n}: LAMMPS {ns:.1f} ns ({c} contacts)"
                 for t in threads:
-                    ns_s, c_s, k, cpu = run_sinterdem(a.binary, n, m, t)
-                    measured.append((r, n, m, "sinterdem", t, ns_s, c_s, k))
-                    line += f", sinterdem {t} thread{'s' if t > 1 else ''} {ns_s:.1f} ns ({k}, {c_s} contacts)"
+                    ns_s, c_s, k, cpu, trip = run_sinterdem(a.binary, n, m, t)
+                    measured.append((r, n, m, "sinterdem", t, ns_s, c_s, k, trip))
+                    line += f", sinterdem {t} thread{'s' if t > 1 else ''} {ns_s:.1f} ns ({k}, {c_s} contacts"
+                    line += f", cores {trip} ns apart)" if trip else ")"
                 print(line, flush=True)
     if a.csv:
         with open(a.csv, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["round", "n", "steps", "code", "threads", "ns_per_particle_step", "contacts", "kernel", "processor"])
+            w.writerow(["round", "n", "steps", "code", "threads", "ns_per_particle_step", "contacts", "kernel",
+                        "core_round_trip_ns", "processor"])
             w.writerows(row + (cpu,) for row in measured)
     print(f"\nprocessor: {cpu}")
     heads = " | ".join(f"sinterdem, {t} thread{'s' if t > 1 else ''}" for t in threads)
     print(f"\n| N | M | LAMMPS | {heads} | ratio (fastest) | ratio within each round | contacts LAMMPS / sinterdem |")
     print("|---" * (6 + len(threads)) + "|")
     for n in sizes:
-        lam = {r: ns for (r, nn, _, code, _, ns, _, _) in measured if nn == n and code == "lammps"}
+        lam = {r: ns for (r, nn, _, code, _, ns, _, _, _) in measured if nn == n and code == "lammps"}
         cells, per = [], {}
         for t in threads:
-            own = {r: ns for (r, nn, _, code, tt, ns, _, _) in measured
+            own = {r: ns for (r, nn, _, code, tt, ns, _, _, _) in measured
                    if nn == n and code == "sinterdem" and tt == t}
             cells.append(f"{min(own.values()):.0f} ({min(own.values()):.0f}–{max(own.values()):.0f})")
             per[t] = own
         one = per[threads[0]]
         ratio = min(lam.values()) / min(one.values())
         within = " / ".join(f"{lam[r] / one[r]:.1f}×" for r in sorted(lam))
-        cl = [c for (_, nn, _, code, _, _, c, _) in measured if nn == n and code == "lammps"][-1]
-        cs = [c for (_, nn, _, code, _, _, c, _) in measured if nn == n and code == "sinterdem"][-1]
+        cl = [c for (_, nn, _, code, _, _, c, _, _) in measured if nn == n and code == "lammps"][-1]
+        cs = [c for (_, nn, _, code, _, _, c, _, _) in measured if nn == n and code == "sinterdem"][-1]
         print(f"| {n} | {STEPS[n]} | {min(lam.values()):.0f} ({min(lam.values()):.0f}–{max(lam.values()):.0f}) | "
               + " | ".join(cells) + f" | **{ratio:.2f}×** | {within} | {cl} / {cs} |")
 

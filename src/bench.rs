@@ -69,6 +69,81 @@ pub fn peak_memory() -> Option<u64> {
     Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
 }
 
+/// How long a cache line takes to go from one core to another and back, ns: two threads hand
+/// a flag to each other [`ROUND_TRIPS`] times in batches of a hundred, and this is the median
+/// batch's time per round trip. Each side spins, and yields its core after a thousand spins
+/// (so that on a loaded machine the other can run). `None` with a single logical core, or
+/// when the round trips take more than a second.
+///
+/// The two-thread speed-up depends on it more than on anything in the code: on this
+/// project's VMs the host places the two virtual cores near each other (about 100 ns) or far
+/// apart (400–500 ns), for minutes at a time, and two threads then give about 1.9× or 1.5×
+/// at 10⁴ particles (`docs/performance.md`, Threads, session 19). Benchmarks print it beside
+/// a thread comparison so that a figure says which state the host was in.
+pub fn core_round_trip() -> Option<f64> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    use std::time::{Duration, Instant};
+    const BATCH: u32 = 100;
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        return None;
+    }
+    let flag = AtomicU32::new(0);
+    let limit = Duration::from_secs(1);
+    let batches = ROUND_TRIPS / BATCH;
+    // wait until `flag` holds `value`: false after the time limit
+    let wait = |value: u32, start: Instant| {
+        let mut spins = 0u32;
+        while flag.load(Ordering::Acquire) != value {
+            spins += 1;
+            if spins < 1000 {
+                std::hint::spin_loop();
+            } else if start.elapsed() > limit {
+                return false;
+            } else {
+                spins = 0;
+                std::thread::yield_now();
+            }
+        }
+        true
+    };
+    std::thread::scope(|scope| {
+        let answer = scope.spawn(|| {
+            let start = Instant::now();
+            // the k-th ping is 2k + 1, its answer 2k + 2
+            for k in 0..ROUND_TRIPS {
+                if !wait(2 * k + 1, start) {
+                    return;
+                }
+                flag.store(2 * k + 2, Ordering::Release);
+            }
+        });
+        let start = Instant::now();
+        let mut times = Vec::with_capacity(batches as usize);
+        let mut value = 0;
+        'batches: for _ in 0..batches {
+            let t = Instant::now();
+            for _ in 0..BATCH {
+                flag.store(value + 1, Ordering::Release);
+                if !wait(value + 2, start) {
+                    break 'batches;
+                }
+                value += 2;
+            }
+            times.push(t.elapsed().as_secs_f64() * 1e9 / BATCH as f64);
+        }
+        // the answering thread stops at its count or its time limit
+        let _ = answer.join();
+        if times.len() < batches as usize {
+            return None;
+        }
+        times.sort_by(f64::total_cmp);
+        Some(times[times.len() / 2])
+    })
+}
+
+/// Round trips timed by [`core_round_trip`] (about 2–10 ms on this project's hosts).
+pub const ROUND_TRIPS: u32 = 20_000;
+
 /// The processor this runs on, as the system names it (Linux `/proc/cpuinfo`), and its logical
 /// cores: benchmark figures differ by a factor of two between the kinds of host this project
 /// has run on, so a figure should say where it was measured.
@@ -572,6 +647,20 @@ mod tests {
         };
         s.stress[(2, 2)] = axial;
         s
+    }
+
+    #[test]
+    fn a_round_trip_between_two_cores_is_timed_when_there_are_two() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        match core_round_trip() {
+            Some(ns) => {
+                assert!(cores >= 2, "{cores} core(s), yet a round trip of {ns} ns");
+                // a cache line between two cores takes tens to hundreds of nanoseconds; a
+                // millisecond would be a timing that counts something else
+                assert!(ns > 1.0 && ns < 1e6, "{ns} ns");
+            }
+            None => assert!(cores < 2, "{cores} cores, yet no round trip timed"),
+        }
     }
 
     #[test]

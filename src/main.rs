@@ -199,6 +199,18 @@ fn main() -> ExitCode {
 
 /// The kernel benchmark's timed steps: `steps` if given, else the first phase's steps after the
 /// 100 untimed ones.
+/// The line that says how far apart the host placed the two cores (`bench::core_round_trip`,
+/// ns; `after`: a second timing once the threads' comparison is done).
+fn round_trip_line(before: f64, after: Option<f64>) -> String {
+    let timed = match after {
+        Some(a) => format!("{before:.0} ns before, {a:.0} ns after"),
+        None => format!("{before:.0} ns"),
+    };
+    format!(
+        "  core-to-core round trip: {timed} (this project's hosts: about 100 ns with the cores near, 400–500 ns far apart, where two threads gain about 1.5× at 10⁴ particles instead of 1.9×)"
+    )
+}
+
 fn kernel_steps(loaded: &LoadedPipeline, steps: Option<u64>) -> Result<u64, Error> {
     match steps {
         Some(m) => Ok(m),
@@ -281,6 +293,7 @@ fn command(cli: Cli) -> ExitCode {
             match vary {
                 None if !compare_threads.is_empty() => {
                     let steps = kernel_steps(&loaded, steps)?;
+                    let trip_before = sinterdem::bench::core_round_trip();
                     let timings = sinterdem::bench::kernel_interleaved(
                         &loaded,
                         steps,
@@ -288,6 +301,7 @@ fn command(cli: Cli) -> ExitCode {
                         &compare_threads,
                         50,
                     )?;
+                    let trip_after = sinterdem::bench::core_round_trip();
                     let first = timings[0].ns_per_particle_step;
                     for t in &timings {
                         println!(
@@ -326,6 +340,10 @@ fn command(cli: Cli) -> ExitCode {
                                 / timings.last().map_or(1.0, |t| t.stages[k]).max(1e-30)
                         );
                     }
+                    println!("  processor: {}", sinterdem::bench::processor());
+                    if let (Some(a), Some(b)) = (trip_before, trip_after) {
+                        println!("{}", round_trip_line(a, Some(b)));
+                    }
                 }
                 None => {
                     let steps = kernel_steps(&loaded, steps)?;
@@ -352,6 +370,11 @@ fn command(cli: Cli) -> ExitCode {
                     );
                     println!("  time by stage: {}", t.stage_shares());
                     println!("  processor: {}", sinterdem::bench::processor());
+                    if rayon::current_num_threads() > 1
+                        && let Some(a) = sinterdem::bench::core_round_trip()
+                    {
+                        println!("{}", round_trip_line(a, None));
+                    }
                     // a machine with one kernel has nothing to choose and times nothing
                     if cli.kernel.is_none() && PairKernel::timed().len() > 1 {
                         let timed: Vec<String> = PairKernel::timed()

@@ -209,6 +209,8 @@ fn bench_prints_time_by_stage_and_the_processor_and_compares_thread_counts() {
         ))),
         "{out}"
     );
+    // one thread: no core-to-core timing
+    assert!(!out.contains("core-to-core"), "{out}");
     let (code, out, err) = sinterdem(&["bench", p, "--steps", "60", "--compare-threads", "1,2"]);
     assert_eq!(code, 0, "{err}");
     let lines: Vec<&str> = out.lines().filter(|l| l.contains("speed-up")).collect();
@@ -223,6 +225,12 @@ fn bench_prints_time_by_stage_and_the_processor_and_compares_thread_counts() {
         "{out}"
     );
     assert!(out.contains("contact forces"), "{out}");
+    // how far apart the host put the two cores, timed before and after the comparison
+    assert_eq!(
+        out.contains("  core-to-core round trip: ") && out.contains(" ns before, "),
+        cores > 1,
+        "{out}"
+    );
     let (code, _, err) = sinterdem(&["bench", p, "--steps", "10", "--compare-threads", "0"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--compare-threads"), "{err}");

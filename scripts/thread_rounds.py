@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""Two-thread speed-up against how far apart the host put the two cores.
+
+Alternates `sinterdem bench pipelines/bench_dense_N.ron --threads 1` and `--threads 2` (separate
+processes, the same steps) for a while; the two-thread run prints the core-to-core round trip it
+timed (`bench::core_round_trip`). Prints every round, then the speed-ups grouped by round trip:
+on this project's VMs the host keeps the two virtual cores near each other (about 100 ns) or far
+apart (400-500 ns) for minutes at a time, and that, not the code, decides whether two threads
+give 1.9x or 1.5x (docs/performance.md, Threads, session 19).
+
+    python3 scripts/thread_rounds.py [--minutes 10] [--n 10000] [--steps 1600]
+                                     [--binary target/release/sinterdem] [--csv FILE]
+"""
+
+import argparse, csv, os, re, statistics, subprocess, sys, time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# round trips from this many nanoseconds count as "far apart"
+FAR = 250.0
+
+
+def bench(binary, n, steps, threads):
+    out = subprocess.run(
+        [binary, "bench", os.path.join(ROOT, f"pipelines/bench_dense_{n}.ron"),
+         "--steps", str(steps), "--threads", str(threads)],
+        capture_output=True, text=True)
+    line = next((l for l in out.stdout.splitlines() if " ns per particle-step" in l), None)
+    if out.returncode != 0 or line is None:
+        sys.exit(f"sinterdem bench failed:\n{out.stdout}{out.stderr}")
+    ns = float(line.split(" ns per particle-step")[0].split()[-1])
+    trip = re.search(r"core-to-core round trip: ([0-9.]+) ns", out.stdout)
+    return ns, float(trip.group(1)) if trip else None
+
+
+def summary(name, rows):
+    if not rows:
+        return f"{name}: no rounds"
+    s = sorted(r[4] for r in rows)
+    at_least = sum(x >= 1.7 for x in s) / len(s)
+    return (f"{name}: {len(s)} rounds, speed-up median {statistics.median(s):.2f} "
+            f"(range {s[0]:.2f}-{s[-1]:.2f}), {100 * at_least:.0f} % of rounds at least 1.7x")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--n", type=int, default=10000, choices=[1751, 10000, 50000])
+    ap.add_argument("--steps", type=int, default=1600)
+    ap.add_argument("--binary", default=os.path.join(ROOT, "target/release/sinterdem"))
+    ap.add_argument("--csv", help="write every round to this CSV")
+    a = ap.parse_args()
+    if not os.access(a.binary, os.X_OK):
+        sys.exit(f"no sinterdem binary at {a.binary}: cargo build --release")
+    rows = []  # (clock, round trip ns, 1 thread ns, 2 threads ns, speed-up)
+    end = time.time() + 60 * a.minutes
+    while time.time() < end:
+        one, _ = bench(a.binary, a.n, a.steps, 1)
+        two, trip = bench(a.binary, a.n, a.steps, 2)
+        if trip is None:
+            sys.exit("the two-thread run timed no core-to-core round trip (a single core?)")
+        rows.append((time.strftime("%H:%M:%S"), trip, one, two, one / two))
+        print(f"{rows[-1][0]} cores {trip:.0f} ns apart: 1 thread {one:.1f} ns, "
+              f"2 threads {two:.1f} ns, speed-up {one / two:.2f}", flush=True)
+    if a.csv:
+        with open(a.csv, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["clock", "core_round_trip_ns", "one_thread_ns", "two_threads_ns", "speed_up"])
+            w.writerows(rows)
+    print()
+    print(summary(f"cores near (round trip below {FAR:.0f} ns)", [r for r in rows if r[1] < FAR]))
+    print(summary(f"cores far apart (from {FAR:.0f} ns)", [r for r in rows if r[1] >= FAR]))
+    print(summary("all", rows))
+
+
+if __name__ == "__main__":
+    main()
