@@ -12,7 +12,9 @@ give 1.9x or 1.5x (docs/performance.md, Threads, session 19).
                                      [--binary target/release/sinterdem] [--csv FILE]
 """
 
-import argparse, csv, os, re, statistics, subprocess, sys, time
+import argparse, csv, os, statistics, sys, time
+
+from peer_rounds import run_sinterdem  # the same bench command and parsing
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # round trips from this many nanoseconds count as "far apart"
@@ -20,16 +22,9 @@ FAR = 250.0
 
 
 def bench(binary, n, steps, threads):
-    out = subprocess.run(
-        [binary, "bench", os.path.join(ROOT, f"pipelines/bench_dense_{n}.ron"),
-         "--steps", str(steps), "--threads", str(threads)],
-        capture_output=True, text=True)
-    line = next((l for l in out.stdout.splitlines() if " ns per particle-step" in l), None)
-    if out.returncode != 0 or line is None:
-        sys.exit(f"sinterdem bench failed:\n{out.stdout}{out.stderr}")
-    ns = float(line.split(" ns per particle-step")[0].split()[-1])
-    trip = re.search(r"core-to-core round trip: ([0-9.]+) ns", out.stdout)
-    return ns, float(trip.group(1)) if trip else None
+    """ns per particle-step and the core-to-core round trip (ns; None with one thread)."""
+    ns, _, _, _, trip = run_sinterdem(binary, n, steps, threads)
+    return ns, float(trip) if trip else None
 
 
 def summary(name, rows):
@@ -56,19 +51,23 @@ def main():
     while time.time() < end:
         one, _ = bench(a.binary, a.n, a.steps, 1)
         two, trip = bench(a.binary, a.n, a.steps, 2)
-        if trip is None:
-            sys.exit("the two-thread run timed no core-to-core round trip (a single core?)")
         rows.append((time.strftime("%H:%M:%S"), trip, one, two, one / two))
-        print(f"{rows[-1][0]} cores {trip:.0f} ns apart: 1 thread {one:.1f} ns, "
+        apart = f"{trip:.0f} ns apart" if trip is not None else "not timed (a busy machine)"
+        print(f"{rows[-1][0]} cores {apart}: 1 thread {one:.1f} ns, "
               f"2 threads {two:.1f} ns, speed-up {one / two:.2f}", flush=True)
     if a.csv:
         with open(a.csv, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["clock", "core_round_trip_ns", "one_thread_ns", "two_threads_ns", "speed_up"])
-            w.writerows(rows)
+            w.writerows(r[:1] + ("" if r[1] is None else r[1],) + r[2:] for r in rows)
     print()
-    print(summary(f"cores near (round trip below {FAR:.0f} ns)", [r for r in rows if r[1] < FAR]))
-    print(summary(f"cores far apart (from {FAR:.0f} ns)", [r for r in rows if r[1] >= FAR]))
+    print(summary(f"cores near (round trip below {FAR:.0f} ns)",
+                  [r for r in rows if r[1] is not None and r[1] < FAR]))
+    print(summary(f"cores far apart (from {FAR:.0f} ns)",
+                  [r for r in rows if r[1] is not None and r[1] >= FAR]))
+    untimed = [r for r in rows if r[1] is None]
+    if untimed:
+        print(summary("round trip not timed", untimed))
     print(summary("all", rows))
 
 

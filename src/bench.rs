@@ -72,8 +72,9 @@ pub fn peak_memory() -> Option<u64> {
 /// How long a cache line takes to go from one core to another and back, ns: two threads hand
 /// a flag to each other [`ROUND_TRIPS`] times in batches of a hundred, and this is the median
 /// batch's time per round trip. Each side spins, and yields its core after a thousand spins
-/// (so that on a loaded machine the other can run). `None` with a single logical core, or
-/// when the round trips take more than a second.
+/// (so that on a loaded machine the other can run). `None` with a single logical core
+/// ([`cores`]), or when the round trips take more than a second (a machine busy with other
+/// work: then the time says nothing about the cores).
 ///
 /// The two-thread speed-up depends on it more than on anything in the code: on this
 /// project's VMs the host places the two virtual cores near each other (about 100 ns) or far
@@ -84,7 +85,7 @@ pub fn core_round_trip() -> Option<f64> {
     use std::sync::atomic::{AtomicU32, Ordering};
     use std::time::{Duration, Instant};
     const BATCH: u32 = 100;
-    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+    if cores() < 2 {
         return None;
     }
     let flag = AtomicU32::new(0);
@@ -141,6 +142,11 @@ pub fn core_round_trip() -> Option<f64> {
     })
 }
 
+/// The logical cores this process may run on.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Round trips timed by [`core_round_trip`] (about 2–10 ms on this project's hosts).
 pub const ROUND_TRIPS: u32 = 20_000;
 
@@ -157,7 +163,7 @@ pub fn processor() -> String {
                 .map(|(_, name)| name.trim().to_string())
         })
         .unwrap_or_else(|| "unknown processor".to_string());
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = cores();
     format!(
         "{model}, {cores} logical core{}",
         if cores == 1 { "" } else { "s" }
@@ -650,16 +656,20 @@ mod tests {
     }
 
     #[test]
-    fn a_round_trip_between_two_cores_is_timed_when_there_are_two() {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        match core_round_trip() {
-            Some(ns) => {
-                assert!(cores >= 2, "{cores} core(s), yet a round trip of {ns} ns");
-                // a cache line between two cores takes tens to hundreds of nanoseconds; a
-                // millisecond would be a timing that counts something else
-                assert!(ns > 1.0 && ns < 1e6, "{ns} ns");
-            }
-            None => assert!(cores < 2, "{cores} cores, yet no round trip timed"),
+    fn a_round_trip_between_two_cores_is_timed_only_when_there_are_two() {
+        // on a machine busy with other tests the round trips may take longer than the timing's
+        // second, and then nothing is timed; what is timed is a time per round trip
+        if let Some(ns) = core_round_trip() {
+            assert!(
+                cores() >= 2,
+                "{} core(s), yet a round trip of {ns} ns",
+                cores()
+            );
+            // a cache line between two idle cores takes tens to hundreds of nanoseconds; on a
+            // loaded machine a round trip waits for the other thread's turn, and 20 000 of
+            // them within a second take at most 50 µs on average, the median batch at most
+            // twice that
+            assert!(ns > 1.0 && ns <= 2e9 / ROUND_TRIPS as f64, "{ns} ns");
         }
     }
 

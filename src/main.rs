@@ -200,11 +200,13 @@ fn main() -> ExitCode {
 /// The kernel benchmark's timed steps: `steps` if given, else the first phase's steps after the
 /// 100 untimed ones.
 /// The line that says how far apart the host placed the two cores (`bench::core_round_trip`,
-/// ns; `after`: a second timing once the threads' comparison is done).
-fn round_trip_line(before: f64, after: Option<f64>) -> String {
+/// ns, `None` when it timed nothing; `after`: a second timing once the threads' comparison is
+/// done).
+fn round_trip_line(before: Option<f64>, after: Option<Option<f64>>) -> String {
+    let ns = |t: Option<f64>| t.map_or("not timed".to_string(), |t| format!("{t:.0} ns"));
     let timed = match after {
-        Some(a) => format!("{before:.0} ns before, {a:.0} ns after"),
-        None => format!("{before:.0} ns"),
+        Some(a) => format!("{} before, {} after", ns(before), ns(a)),
+        None => ns(before),
     };
     format!(
         "  core-to-core round trip: {timed} (this project's hosts: about 100 ns with the cores near, 400–500 ns far apart, where two threads gain about 1.5× at 10⁴ particles instead of 1.9×)"
@@ -341,8 +343,8 @@ fn command(cli: Cli) -> ExitCode {
                         );
                     }
                     println!("  processor: {}", sinterdem::bench::processor());
-                    if let (Some(a), Some(b)) = (trip_before, trip_after) {
-                        println!("{}", round_trip_line(a, Some(b)));
+                    if sinterdem::bench::cores() > 1 {
+                        println!("{}", round_trip_line(trip_before, Some(trip_after)));
                     }
                 }
                 None => {
@@ -370,10 +372,11 @@ fn command(cli: Cli) -> ExitCode {
                     );
                     println!("  time by stage: {}", t.stage_shares());
                     println!("  processor: {}", sinterdem::bench::processor());
-                    if rayon::current_num_threads() > 1
-                        && let Some(a) = sinterdem::bench::core_round_trip()
-                    {
-                        println!("{}", round_trip_line(a, None));
+                    if rayon::current_num_threads() > 1 && sinterdem::bench::cores() > 1 {
+                        println!(
+                            "{}",
+                            round_trip_line(sinterdem::bench::core_round_trip(), None)
+                        );
                     }
                     // a machine with one kernel has nothing to choose and times nothing
                     if cli.kernel.is_none() && PairKernel::timed().len() > 1 {

@@ -225,9 +225,13 @@ fn bench_prints_time_by_stage_and_the_processor_and_compares_thread_counts() {
         "{out}"
     );
     assert!(out.contains("contact forces"), "{out}");
-    // how far apart the host put the two cores, timed before and after the comparison
+    // how far apart the host put the two cores, timed before and after the comparison ("not
+    // timed" on a machine too busy to answer within a second)
     assert_eq!(
-        out.contains("  core-to-core round trip: ") && out.contains(" ns before, "),
+        out.lines()
+            .any(|l| l.starts_with("  core-to-core round trip: ")
+                && l.contains(" before, ")
+                && l.contains(" after (")),
         cores > 1,
         "{out}"
     );
