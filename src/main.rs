@@ -197,8 +197,6 @@ fn main() -> ExitCode {
     }
 }
 
-/// The kernel benchmark's timed steps: `steps` if given, else the first phase's steps after the
-/// 100 untimed ones.
 /// The line that says how far apart the host placed the two cores (`bench::core_round_trip`,
 /// ns, `None` when it timed nothing; `after`: a second timing once the threads' comparison is
 /// done).
@@ -213,6 +211,8 @@ fn round_trip_line(before: Option<f64>, after: Option<Option<f64>>) -> String {
     )
 }
 
+/// The kernel benchmark's timed steps: `steps` if given, else the first phase's steps after the
+/// 100 untimed ones.
 fn kernel_steps(loaded: &LoadedPipeline, steps: Option<u64>) -> Result<u64, Error> {
     match steps {
         Some(m) => Ok(m),

@@ -305,9 +305,9 @@ fn two_threads_sharing_one_block_give_the_one_thread_forces_bitwise() {
 
 /// One thread against two on the 10000-particle packing, whose force loop has three blocks: each
 /// thread keeps the particles on its side of the split, which falls inside a block (shared
-/// between them) at a fifth, half and four fifths of the pairs and in the middle of the last block's,
-/// or on a block's first row; each thread adds its particles' cross slots, the second those written by the first
-/// last.
+/// between them) at a fifth, half and four fifths of the pairs and in the middle of the last
+/// block's, or on a block's first row; each thread adds its particles' cross slots, the second
+/// those written by the first last.
 fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     law: &L,
     space: &S,
