@@ -197,15 +197,14 @@ fn main() -> ExitCode {
     }
 }
 
-/// The line that says how far apart the host placed the two cores (`bench::core_round_trip`,
-/// ns, `None` when it timed nothing; `after`: a second timing once the threads' comparison is
-/// done).
-fn round_trip_line(before: Option<f64>, after: Option<Option<f64>>) -> String {
-    let ns = |t: Option<f64>| t.map_or("not timed".to_string(), |t| format!("{t:.0} ns"));
-    let timed = match after {
-        Some(a) => format!("{} before, {} after", ns(before), ns(a)),
-        None => ns(before),
-    };
+/// A core-to-core round trip as printed: `bench::core_round_trip`'s ns, or "not timed".
+fn round_trip(t: Option<f64>) -> String {
+    t.map_or("not timed".to_string(), |t| format!("{t:.0} ns"))
+}
+
+/// The line that says how far apart the host placed the two cores (`timed`: one or more
+/// [`round_trip`]s).
+fn round_trip_line(timed: &str) -> String {
     format!(
         "  core-to-core round trip: {timed} (this project's hosts: about 100 ns with the cores near, 400–500 ns far apart, where two threads gain about 1.5× at 10⁴ particles instead of 1.9×)"
     )
@@ -344,7 +343,12 @@ fn command(cli: Cli) -> ExitCode {
                     }
                     println!("  processor: {}", sinterdem::bench::processor());
                     if sinterdem::bench::cores() > 1 {
-                        println!("{}", round_trip_line(trip_before, Some(trip_after)));
+                        let timed = format!(
+                            "{} before, {} after",
+                            round_trip(trip_before),
+                            round_trip(trip_after)
+                        );
+                        println!("{}", round_trip_line(&timed));
                     }
                 }
                 None => {
@@ -373,10 +377,8 @@ fn command(cli: Cli) -> ExitCode {
                     println!("  time by stage: {}", t.stage_shares());
                     println!("  processor: {}", sinterdem::bench::processor());
                     if rayon::current_num_threads() > 1 && sinterdem::bench::cores() > 1 {
-                        println!(
-                            "{}",
-                            round_trip_line(sinterdem::bench::core_round_trip(), None)
-                        );
+                        let timed = round_trip(sinterdem::bench::core_round_trip());
+                        println!("{}", round_trip_line(&timed));
                     }
                     // a machine with one kernel has nothing to choose and times nothing
                     if cli.kernel.is_none() && PairKernel::timed().len() > 1 {
