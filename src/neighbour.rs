@@ -662,6 +662,28 @@ fn reuse<T: Clone>(v: &mut Vec<T>, len: usize, fill: T) {
     v.resize(len, fill);
 }
 
+/// `len` contacts in the default state, allocated zeroed (the default state is all zero bits:
+/// 0.0 and false) instead of written: a large array comes straight from the system as pages it
+/// backs only when written, so a list whose force loop never writes its history (without
+/// `carry_history` in [`VerletList::rebuild`]) costs neither the fill nor the resident memory.
+fn default_states(len: usize) -> Vec<ContactState> {
+    let Ok(layout) = std::alloc::Layout::array::<ContactState>(len) else {
+        panic!("{len} contact states overflow the address space");
+    };
+    if layout.size() == 0 {
+        return Vec::new();
+    }
+    // SAFETY: the layout has a non-zero size
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<ContactState>();
+    if ptr.is_null() {
+        std::alloc::handle_alloc_error(layout);
+    }
+    // SAFETY: `ptr` was allocated by the global allocator with the layout of `len` states
+    // (capacity `len`), and zero bytes are a valid `ContactState` (two 0.0 and two false, the
+    // default state; test `default_states_are_the_default_state`) for every one of them
+    unsafe { Vec::from_raw_parts(ptr, len, len) }
+}
+
 /// The pair-indexed arrays of a run of rows.
 struct RowPart<'a> {
     pairs: &'a mut [(u32, u32)],
@@ -821,7 +843,8 @@ impl VerletList {
 
     /// Rebuild the candidate pairs from positions `x`, radii `r` and masses `m`, carrying the
     /// history of surviving pairs over with `carry_history` (else every pair gets the default
-    /// state: for a force loop that runs without it, `crate::step::HistoryPolicy`).
+    /// state, in a zeroed array that is never written: for a force loop that runs without it,
+    /// `crate::step::HistoryPolicy`).
     /// `periodic` is the box size for a periodic container.
     pub fn rebuild(
         &mut self,
@@ -1070,23 +1093,24 @@ impl VerletList {
             contacts.index_rows(old_n);
         }
         let total = contacts.new_pairs.len();
-        reuse(&mut contacts.new_state, total, ContactState::default());
+        if carry_history {
+            reuse(&mut contacts.new_state, total, ContactState::default());
+        } else {
+            contacts.new_state = default_states(total);
+        }
         reuse(&mut contacts.sqrt_reduced_mass, total, 0.0);
         let (old_rows, old_pairs, old_state) =
             (&contacts.row_start, &contacts.pairs, &contacts.state);
         // row by row, in parallel chunks of rows: sort the row by j (the force loop's summation
         // order does not depend on the scan), carry the history of surviving pairs over (rows
         // are a few pairs long; not when the force loop runs without it: then every state is
-        // the default, one fill) and store √(m_i m_j / (m_i + m_j)) in a pass of its own
+        // the default, allocated so) and store √(m_i m_j / (m_i + m_j)) in a pass of its own
         #[cfg(target_arch = "x86_64")]
         let vector = std::arch::is_x86_feature_detected!("avx2");
         #[cfg(not(target_arch = "x86_64"))]
         let vector = false;
         let finish = |range: std::ops::Range<usize>, rp: RowPart| {
             let base = rows[range.start] as usize;
-            if !carry_history {
-                rp.state.fill(ContactState::default());
-            }
             for p in range {
                 let new = rows[p] as usize - base..rows[p + 1] as usize - base;
                 sort_row(&mut rp.pairs[new.clone()]);
@@ -1123,6 +1147,10 @@ impl VerletList {
         contacts.new_row_start = std::mem::replace(&mut contacts.row_start, rows);
         std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
         std::mem::swap(&mut contacts.state, &mut contacts.new_state);
+        if !carry_history {
+            // the last list's states: the next list without the history allocates its own
+            contacts.new_state = Vec::new();
+        }
         contacts.force.clear();
         contacts.force.resize(contacts.pairs.len(), 0.0);
         // the blocks are indexed by the force loop when it needs them
@@ -1158,13 +1186,20 @@ impl ContactList {
             .extend((0..=count).map(|b| self.row_start[(b * size).min(n)]));
         // cross pairs get slots in pair order; each particle's slots in increasing order
         let (pairs, rows) = (&self.pairs, &self.row_start);
-        // the j of block b's cross pairs, in pair order
+        // the j of block b's cross pairs, in pair order: each row's last pairs, those with j at
+        // or past the block's end (a row is sorted by j), found from its end, so that a row
+        // without any costs one comparison
         let cross_of = |b: usize| {
             let end = ((b + 1) * size) as u32;
-            pairs[rows[b * size] as usize..rows[((b + 1) * size).min(n)] as usize]
-                .iter()
-                .filter(move |p| p.1 >= end)
-                .map(|p| p.1 as usize)
+            (b * size..((b + 1) * size).min(n)).flat_map(move |h| {
+                let (lo, hi) = (rows[h] as usize, rows[h + 1] as usize);
+                let row = &pairs[lo..hi];
+                let mut from = row.len();
+                while from > 0 && row[from - 1].1 >= end {
+                    from -= 1;
+                }
+                row[from..].iter().map(|p| p.1 as usize)
+            })
         };
         bl.cross_start.clear();
         bl.cross_start.push(0);
@@ -1471,6 +1506,19 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn default_states_are_the_default_state() {
+        // below and above the size the allocator takes straight from the system
+        for len in [0, 3, 1 << 20] {
+            let s = default_states(len);
+            assert_eq!(s.len(), len);
+            assert!(
+                s.iter().all(|s| *s == ContactState::default()),
+                "{len} states"
+            );
         }
     }
 
