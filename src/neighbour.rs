@@ -1186,20 +1186,13 @@ impl ContactList {
             .extend((0..=count).map(|b| self.row_start[(b * size).min(n)]));
         // cross pairs get slots in pair order; each particle's slots in increasing order
         let (pairs, rows) = (&self.pairs, &self.row_start);
-        // the j of block b's cross pairs, in pair order: each row's last pairs, those with j at
-        // or past the block's end (a row is sorted by j), found from its end, so that a row
-        // without any costs one comparison
+        // the j of block b's cross pairs, in pair order
         let cross_of = |b: usize| {
             let end = ((b + 1) * size) as u32;
-            (b * size..((b + 1) * size).min(n)).flat_map(move |h| {
-                let (lo, hi) = (rows[h] as usize, rows[h + 1] as usize);
-                let row = &pairs[lo..hi];
-                let mut from = row.len();
-                while from > 0 && row[from - 1].1 >= end {
-                    from -= 1;
-                }
-                row[from..].iter().map(|p| p.1 as usize)
-            })
+            pairs[rows[b * size] as usize..rows[((b + 1) * size).min(n)] as usize]
+                .iter()
+                .filter(move |p| p.1 >= end)
+                .map(|p| p.1 as usize)
         };
         bl.cross_start.clear();
         bl.cross_start.push(0);
