@@ -1172,63 +1172,81 @@ impl ContactList {
         }
     }
 
-    /// Index the pairs by the fixed blocks of [`PairBlocks`] for `n` particles.
-    pub fn index_blocks(&mut self, n: usize) {
+    /// Index the pairs by the fixed blocks of [`PairBlocks`] for `n` particles; with
+    /// `split_in_two`, also split the rows between two threads
+    /// ([`crate::forces::SplitRows::build`]) while one thread indexes: the two read the
+    /// list only, and each is otherwise a serial pass of the first step after a rebuild.
+    pub fn index_blocks(&mut self, n: usize, split_in_two: bool) {
         if self.row_start.len() != n + 1 || self.row_start[n] as usize != self.pairs.len() {
             self.index_rows(n);
         }
-        let bl = &mut self.blocks;
-        let size = PairBlocks::size_for(n);
-        let count = n.div_ceil(size);
-        bl.size = size;
-        bl.pair_start.clear();
-        bl.pair_start
-            .extend((0..=count).map(|b| self.row_start[(b * size).min(n)]));
-        // cross pairs get slots in pair order; each particle's slots in increasing order
         let (pairs, rows) = (&self.pairs, &self.row_start);
-        // the j of block b's cross pairs, in pair order
-        let cross_of = |b: usize| {
-            let end = ((b + 1) * size) as u32;
-            pairs[rows[b * size] as usize..rows[((b + 1) * size).min(n)] as usize]
-                .iter()
-                .filter(move |p| p.1 >= end)
-                .map(|p| p.1 as usize)
-        };
-        bl.cross_start.clear();
-        bl.cross_start.push(0);
-        bl.col_start.clear();
-        bl.col_start.resize(n + 1, 0);
-        for b in 0..count {
-            let mut slots = *bl.cross_start.last().unwrap();
-            for j in cross_of(b) {
-                bl.col_start[j + 1] += 1;
-                slots += 1;
-            }
-            bl.cross_start.push(slots);
+        if split_in_two {
+            let mut split = std::mem::take(&mut self.blocks.split);
+            let size = PairBlocks::size_for(n);
+            rayon::join(
+                || index_blocks_of(&mut self.blocks, pairs, rows, n),
+                || split.build(pairs, rows, size),
+            );
+            self.blocks.split = split;
+        } else {
+            index_blocks_of(&mut self.blocks, pairs, rows, n);
         }
-        for p in 0..n {
-            bl.col_start[p + 1] += bl.col_start[p];
-        }
-        let slots = bl.cross_start[count] as usize;
-        bl.slot_place.clear();
-        bl.slot_place.resize(slots, 0);
-        bl.cursor.clear();
-        bl.cursor.extend_from_slice(&bl.col_start[..n]);
-        bl.owner.clear();
-        bl.owner.resize(slots, 0);
-        for (slot, j) in (0..count).flat_map(cross_of).enumerate() {
-            let c = &mut bl.cursor[j];
-            bl.slot_place[slot] = *c;
-            bl.owner[*c as usize] = j as u32;
-            *c += 1;
-        }
-        bl.cross_force.clear();
-        bl.cross_force.resize(slots, Vec3::zeros());
-        // the split of the rows between two threads is made by the force loop when two threads
-        // take it (`SplitRows::built`)
-        bl.split.clear();
-        bl.built_for = Some(n);
     }
+}
+
+/// [`ContactList::index_blocks`] into `bl` of the list `pairs` with rows `rows`, without a split
+/// (`bl.split` is cleared).
+fn index_blocks_of(bl: &mut PairBlocks, pairs: &[(u32, u32)], rows: &[u32], n: usize) {
+    let size = PairBlocks::size_for(n);
+    let count = n.div_ceil(size);
+    bl.size = size;
+    bl.pair_start.clear();
+    bl.pair_start
+        .extend((0..=count).map(|b| rows[(b * size).min(n)]));
+    // cross pairs get slots in pair order; each particle's slots in increasing order
+    // the j of block b's cross pairs, in pair order
+    let cross_of = |b: usize| {
+        let end = ((b + 1) * size) as u32;
+        pairs[rows[b * size] as usize..rows[((b + 1) * size).min(n)] as usize]
+            .iter()
+            .filter(move |p| p.1 >= end)
+            .map(|p| p.1 as usize)
+    };
+    bl.cross_start.clear();
+    bl.cross_start.push(0);
+    bl.col_start.clear();
+    bl.col_start.resize(n + 1, 0);
+    for b in 0..count {
+        let mut slots = *bl.cross_start.last().unwrap();
+        for j in cross_of(b) {
+            bl.col_start[j + 1] += 1;
+            slots += 1;
+        }
+        bl.cross_start.push(slots);
+    }
+    for p in 0..n {
+        bl.col_start[p + 1] += bl.col_start[p];
+    }
+    let slots = bl.cross_start[count] as usize;
+    bl.slot_place.clear();
+    bl.slot_place.resize(slots, 0);
+    bl.cursor.clear();
+    bl.cursor.extend_from_slice(&bl.col_start[..n]);
+    bl.owner.clear();
+    bl.owner.resize(slots, 0);
+    for (slot, j) in (0..count).flat_map(cross_of).enumerate() {
+        let c = &mut bl.cursor[j];
+        bl.slot_place[slot] = *c;
+        bl.owner[*c as usize] = j as u32;
+        *c += 1;
+    }
+    bl.cross_force.clear();
+    bl.cross_force.resize(slots, Vec3::zeros());
+    // the split of the rows between two threads is made when two threads take the force loop
+    // (`SplitRows::built`)
+    bl.split.clear();
+    bl.built_for = Some(n);
 }
 
 /// Fixed blocks of consecutive particles for the force loop, so that its result does not depend

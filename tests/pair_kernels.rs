@@ -314,7 +314,7 @@ fn owned_halves_agree<L: ContactLaw, S: Space + Sync, const COMMIT: bool>(
     what: &str,
 ) {
     let mut list = packing(10000).1;
-    list.index_blocks(10000);
+    list.index_blocks(10000, false);
     let size = list.blocks.size;
     // the target pair is the first of block 1's first row, which holds pairs
     let first = list.row_start[size] as f64;

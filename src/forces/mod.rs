@@ -1346,7 +1346,8 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         return PairTally::default();
     }
     if contacts.blocks.built_for != Some(n) {
-        contacts.index_blocks(n);
+        // with two threads that own halves of the blocks, their split is made alongside
+        contacts.index_blocks(n, crate::workers::owns_halves(n));
     }
     let inp = PairInput {
         law,
