@@ -124,6 +124,27 @@ pub struct Simulation {
 /// Steps between two safe points (signal, checkpoint and energy-growth checks).
 pub const SAFE_POINT_EVERY: u64 = 32;
 
+/// The most steps a phase may take (at 10 ns a step, about 300 years): a duration beyond it is
+/// refused as bad input, where the step count would otherwise overflow and the step be
+/// stretched to fit.
+pub const MAX_PHASE_STEPS: f64 = 1e15;
+
+/// `next` (a record time) moved past `now` by steps of `every`: by repeated addition, as the
+/// recordings' cadence always was, and straight to after `now` when that would take more than
+/// a thousand additions (a step longer than the cadence, or an `every` too small to move `next`
+/// in floating point), so that the loop always ends.
+fn advance_past(next: &mut f64, every: f64, now: f64) {
+    for _ in 0..1000 {
+        if *next > now {
+            return;
+        }
+        *next += every;
+    }
+    if *next <= now {
+        *next = (now + every).max(now.next_up());
+    }
+}
+
 impl Simulation {
     /// Build the world: particles, container, resources, schedules.
     pub fn new(loaded: &LoadedPipeline) -> Result<Self, Error> {
@@ -333,7 +354,20 @@ impl Simulation {
                     .map_err(|m| field_err(&field, m))?;
             let (steps, duration, dt) = match ph.spec() {
                 Some(s) if s.duration > 0.0 => {
-                    let steps = (s.duration / dt - 1e-9).ceil().max(1.0) as u64;
+                    let steps = (s.duration / dt - 1e-9).ceil().max(1.0);
+                    if steps > MAX_PHASE_STEPS {
+                        return Err(field_err(
+                            &format!("phases.{k}.duration"),
+                            format!(
+                                "{:.3e} s at a time step of {dt:.3e} s would take {steps:.1e} \
+                                 steps, more than the {MAX_PHASE_STEPS:.0e} a phase may take; \
+                                 shorten the phase or raise the mass scaling",
+                                s.duration
+                            ),
+                        )
+                        .into());
+                    }
+                    let steps = steps as u64;
                     (steps, s.duration, s.duration / steps as f64)
                 }
                 Some(_) => (0, 0.0, dt),
@@ -824,15 +858,15 @@ impl Simulation {
                             .push((sample.kinetic_energy, sample.elastic_energy));
                         let particles = time + 0.5 * plan.dt >= c.next_particles;
                         if particles {
-                            while c.next_particles <= time + 0.5 * plan.dt {
-                                c.next_particles += particles_every;
-                            }
+                            advance_past(
+                                &mut c.next_particles,
+                                particles_every,
+                                time + 0.5 * plan.dt,
+                            );
                         }
                         c.last_recorded_step = sample.step;
                         self.record(recorders, sample, particles)?;
-                        while c.next_record <= time + 0.5 * plan.dt {
-                            c.next_record += every;
-                        }
+                        advance_past(&mut c.next_record, every, time + 0.5 * plan.dt);
                     }
                     self.advance_checked()?;
                     c.steps_done += 1;
@@ -856,14 +890,10 @@ impl Simulation {
                 let particles =
                     time + 0.5 * plan.dt >= c.next_particles || k + 1 == self.pipeline.phases.len();
                 if particles {
-                    while c.next_particles <= time + 0.5 * plan.dt {
-                        c.next_particles += particles_every;
-                    }
+                    advance_past(&mut c.next_particles, particles_every, time + 0.5 * plan.dt);
                 }
                 self.record(recorders, sample.clone(), particles)?;
-                while c.next_record <= time + 0.5 * plan.dt {
-                    c.next_record += every;
-                }
+                advance_past(&mut c.next_record, every, time + 0.5 * plan.dt);
             }
             let energies = &c.energies;
             let mut warnings = std::mem::take(&mut c.warnings);
@@ -1220,4 +1250,32 @@ fn energy_ratio(energies: &[(f64, f64)]) -> f64 {
     loaded_energy_ratios(energies)
         .into_iter()
         .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::advance_past;
+
+    #[test]
+    fn a_record_cadence_moves_past_the_clock_by_the_same_additions_as_before() {
+        let (mut next, every, now) = (0.0, 0.1, 0.35);
+        advance_past(&mut next, every, now);
+        let mut by_hand: f64 = 0.0;
+        while by_hand <= now {
+            by_hand += every;
+        }
+        assert_eq!(next.to_bits(), by_hand.to_bits());
+    }
+
+    #[test]
+    fn a_record_cadence_too_fine_for_the_clock_still_moves_past_it() {
+        // 1e-9 s added to 1e12 s leaves it unchanged in f64: the loop used to spin for ever
+        let mut next = 1e12;
+        advance_past(&mut next, 1e-9, 1e12);
+        assert!(next > 1e12, "{next}");
+        // a step far longer than the cadence: just past the clock, not a million additions
+        let mut next = 0.0;
+        advance_past(&mut next, 1e-6, 1.0);
+        assert!(next > 1.0 && next <= 1.0 + 1e-6, "{next}");
+    }
 }
