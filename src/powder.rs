@@ -127,8 +127,18 @@ pub fn random_loose_cloud(
     region: Region,
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<ParticleInit>, usize> {
+    cloud_with_cells(radii, region, rng, (8 * radii.len()).max(27) as f64)
+}
+
+/// [`random_loose_cloud`] with a grid of at most `max_cells` cells.
+fn cloud_with_cells(
+    radii: &[f64],
+    region: Region,
+    rng: &mut ChaCha8Rng,
+    max_cells: f64,
+) -> Result<Vec<ParticleInit>, usize> {
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
-    let cell = 2.0 * r_max;
+    let mut cell = 2.0 * r_max;
     let (lo, hi, periodic) = match region {
         Region::Cylinder { radius, z0, z1 } => (
             Vec3::new(-radius, -radius, z0),
@@ -139,6 +149,22 @@ pub fn random_loose_cloud(
         Region::Cube { side } => (Vec3::repeat(-side / 2.0), Vec3::repeat(side / 2.0), None),
     };
     let ext = hi - lo;
+    if !(ext.iter().all(|e| e.is_finite()) && cell > 0.0 && cell.is_finite()) {
+        // a region or a particle no float can describe (a die of zero area, say): nothing is
+        // placed
+        return Err(0);
+    }
+    // the grid only finds a candidate's neighbours (the overlap test is exact): cells of at
+    // least a diameter, grown until there are at most ~8 a particle, so that a region much
+    // larger than the powder cannot exhaust memory (the same cloud either way)
+    while [0, 1, 2]
+        .map(|k| (ext[k] / cell).floor().max(1.0))
+        .iter()
+        .product::<f64>()
+        > max_cells
+    {
+        cell *= 2.0;
+    }
     let dims = [0, 1, 2].map(|k| ((ext[k] / cell).floor() as usize).max(1));
     let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
     let cell_of = |p: &Vec3| -> [usize; 3] {
@@ -416,6 +442,41 @@ mod tests {
                 assert!(d.norm() >= cloud[i].radius + cloud[j].radius);
             }
         }
+    }
+
+    #[test]
+    fn a_die_far_wider_than_its_powder_places_it_instead_of_panicking_on_a_grid_of_its_size() {
+        // a cell list of the region at two diameters a cell would have 2.5e17 cells
+        let radii = vec![1e-5; 10];
+        let wide = Region::Cylinder {
+            radius: 10.0,
+            z0: 0.0,
+            z1: 1e-3,
+        };
+        let cloud = random_loose_cloud(&radii, wide, &mut rng(3)).unwrap();
+        assert_eq!(cloud.len(), 10);
+        // the same cloud bit for bit as with the grid of two diameters a cell: the grid only
+        // finds neighbours (50 spheres in a box of 20³ such cells, capped at 400)
+        let boxed = |max_cells: f64| {
+            let region = Region::PeriodicBox {
+                size: Vec3::repeat(40.0),
+            };
+            let c = cloud_with_cells(&[1.0; 50], region, &mut rng(4), max_cells).unwrap();
+            c.iter()
+                .flat_map(|p| p.position.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(boxed(400.0), boxed(1e9));
+        // and a region no float can describe places nothing
+        let flat = Region::Cylinder {
+            radius: 1.0,
+            z0: 0.0,
+            z1: f64::INFINITY,
+        };
+        assert_eq!(
+            random_loose_cloud(&radii, flat, &mut rng(3)).unwrap_err(),
+            0
+        );
     }
 
     #[test]
