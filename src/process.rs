@@ -134,16 +134,27 @@ pub fn choose_time_step(
 ) -> Result<(f64, f64), String> {
     let critical = critical_time_step(m_min, material, mass_scaling);
     let stable = stable_time_step(m_min, material, mass_scaling);
-    match *time_step {
-        TimeStep::Auto { safety } => Ok((safety * critical, critical)),
-        TimeStep::Fixed(dt) if dt <= stable => Ok((dt, critical)),
-        TimeStep::Fixed(dt) => Err(format!(
-            "the fixed time step {dt:.3e} s is above the stable limit {stable:.3e} s of this \
-             system (mass scaling {:.3e}; the pair critical step is {critical:.3e} s); use at \
-             most {stable:.3e} s or Auto(safety: …)",
-            mass_scaling
-        )),
+    let dt = match *time_step {
+        TimeStep::Auto { safety } => safety * critical,
+        TimeStep::Fixed(dt) if dt <= stable => dt,
+        TimeStep::Fixed(dt) => {
+            return Err(format!(
+                "the fixed time step {dt:.3e} s is above the stable limit {stable:.3e} s of this \
+                 system (mass scaling {:.3e}; the pair critical step is {critical:.3e} s); use at \
+                 most {stable:.3e} s or Auto(safety: …)",
+                mass_scaling
+            ));
+        }
+    };
+    // zero (an underflow), subnormal, infinite or NaN: no clock can advance by it
+    if !dt.is_normal() {
+        return Err(format!(
+            "the time step comes out as {dt:.3e} s (the pair critical step is {critical:.3e} s \
+             at mass scaling {mass_scaling:.3e}): check the material's density and stiffness \
+             and the safety factor"
+        ));
     }
+    Ok((dt, critical))
 }
 
 /// Most coordinated sphere assumed by [`stable_time_step`] (the kissing number of equal spheres).

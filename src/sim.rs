@@ -368,7 +368,20 @@ impl Simulation {
                         .into());
                     }
                     let steps = steps as u64;
-                    (steps, s.duration, s.duration / steps as f64)
+                    let dt = s.duration / steps as f64;
+                    if !dt.is_normal() {
+                        // a duration of a few subnormal seconds, taken in one step that small
+                        return Err(field_err(
+                            &format!("phases.{k}.duration"),
+                            format!(
+                                "{:.3e} s is too short to take a step of: its step would be \
+                                 {dt:.3e} s, below the smallest normal float",
+                                s.duration
+                            ),
+                        )
+                        .into());
+                    }
+                    (steps, s.duration, dt)
                 }
                 Some(_) => (0, 0.0, dt),
                 None => {
