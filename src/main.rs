@@ -19,7 +19,7 @@ use std::process::ExitCode;
 )]
 struct Cli {
     /// Threads of the force loop (default 1). Results are bitwise the same for any count.
-    #[arg(long, global = true)]
+    #[arg(long, global = true, value_parser = at_least_one::<usize>)]
     threads: Option<usize>,
     /// Pair kernel of the force loop: scalar, avx2, avx512 (default: the fastest this machine
     /// runs, measured at start; AVX2 unless another is 10 % faster). Results are bitwise the
@@ -28,6 +28,20 @@ struct Cli {
     kernel: Option<PairKernel>,
     #[command(subcommand)]
     command: Option<Command>,
+}
+
+/// A count that must be at least 1 (`--threads`, `--steps`): 0 is refused rather than taken
+/// for 1 or for nothing.
+fn at_least_one<T>(s: &str) -> Result<T, String>
+where
+    T: std::str::FromStr + Default + PartialEq,
+    T::Err: std::fmt::Display,
+{
+    match s.parse::<T>() {
+        Ok(n) if n == T::default() => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// `--kernel`'s value: a pair kernel by its name.
@@ -86,7 +100,7 @@ enum Command {
         )]
         compare_threads: Vec<usize>,
         /// Timed steps of the kernel benchmark (default: the first phase's steps).
-        #[arg(long)]
+        #[arg(long, value_parser = at_least_one::<u64>)]
         steps: Option<u64>,
         /// Override a field: PATH=VALUE.
         #[arg(long = "set", value_name = "PATH=VALUE")]

@@ -71,6 +71,48 @@ fn value_end(s: &[u8], mut i: usize) -> usize {
     last_non_trivia
 }
 
+/// Whether `v` is one whole value: its brackets close in order (outside strings and comments),
+/// its strings end, no `,` at the top ends it early, and no `//` comment runs past it. An
+/// override that is not would take the rest of the pipeline into its brackets (or its comment),
+/// and the error would then name another field.
+fn one_value(v: &str) -> bool {
+    let s = v.as_bytes();
+    let mut open = Vec::new();
+    let mut i = 0;
+    while i < s.len() {
+        let j = skip_trivia(s, i);
+        if j != i {
+            if s[i..j].windows(2).any(|w| w == b"//") {
+                return false;
+            }
+            i = j;
+            continue;
+        }
+        match s[i] {
+            b'"' => {
+                let end = skip_string(s, i);
+                if end == s.len() && (end < i + 2 || s[end - 1] != b'"') {
+                    return false;
+                }
+                i = end;
+                continue;
+            }
+            b'(' => open.push(b')'),
+            b'[' => open.push(b']'),
+            b'{' => open.push(b'}'),
+            c @ (b')' | b']' | b'}') => {
+                if open.pop() != Some(c) {
+                    return false;
+                }
+            }
+            b',' if open.is_empty() => return false,
+            _ => {}
+        }
+        i += 1;
+    }
+    open.is_empty()
+}
+
 /// Given a value starting at `i`, the offset just past its opening bracket, and the bracket.
 fn open_bracket(s: &[u8], i: usize) -> Option<(usize, u8)> {
     let mut j = skip_trivia(s, i);
@@ -200,6 +242,12 @@ pub fn apply_override(source: &str, assignment: &str) -> Result<String, String> 
     if value.is_empty() {
         return Err("the value after `=` is empty".into());
     }
+    if !one_value(value) {
+        return Err(format!(
+            "`{value}` is not one whole value (a bracket or a string is left open or closed \
+             twice, a `,` ends it, or a `//` comment runs past it)"
+        ));
+    }
     match walk(source, path) {
         Walk::Found(a, b) => {
             let old = &source[a..b];
@@ -250,6 +298,31 @@ mod tests {
     fn override_quotes_bare_words_for_strings() {
         let out = apply_override(SRC, "name=b").unwrap();
         assert!(out.contains("name: \"b\""));
+    }
+
+    #[test]
+    fn an_override_value_left_open_is_refused_instead_of_swallowing_the_next_field() {
+        for bad in [
+            "[",
+            "(1, 2",
+            "1, 2",
+            ")",
+            "[1, 2)",
+            "\"open",
+            "1e12 // note",
+        ] {
+            let e = apply_override(SRC, &format!("integrator.mass_scaling={bad}")).unwrap_err();
+            assert!(e.contains("not one whole value"), "{bad}: {e}");
+        }
+        for good in [
+            "[1, 2]",
+            "Auto(period_fraction: 0.01)",
+            "\"a, (b // c\"",
+            "1e12 /* a comment, with a comma */",
+        ] {
+            let out = apply_override(SRC, &format!("integrator.mass_scaling={good}")).unwrap();
+            assert!(out.contains(good), "{good}");
+        }
     }
 
     #[test]

@@ -129,6 +129,33 @@ fn bad_set_path_and_missing_file_exit_2() {
     assert_eq!(code, 2, "{err}");
     let (code, _, _) = sinterdem(&["check", "/nonexistent/pipeline.ron"]);
     assert_eq!(code, 2);
+    // a value left open once swallowed the next override, whose field the error then named
+    let (code, _, err) = sinterdem(&[
+        "check",
+        "--set",
+        "integrator.mass_scaling=[",
+        "--set",
+        "record.every=5.0",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("integrator.mass_scaling") && err.contains("not one whole value"),
+        "{err}"
+    );
+}
+
+#[test]
+fn zero_threads_or_zero_timed_steps_exit_2_instead_of_running_one_or_timing_none() {
+    let bench = common::project("pipelines/bench_dense_1751.ron");
+    let bench = bench.to_str().unwrap();
+    for args in [
+        vec!["check", "--threads", "0"],
+        vec!["bench", bench, "--steps", "0"],
+    ] {
+        let (code, _, err) = sinterdem(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains("must be at least 1"), "{args:?}: {err}");
+    }
 }
 
 #[test]
