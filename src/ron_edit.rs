@@ -100,11 +100,7 @@ fn one_value(v: &str) -> bool {
             b'(' => open.push(b')'),
             b'[' => open.push(b']'),
             b'{' => open.push(b'}'),
-            c @ (b')' | b']' | b'}') => {
-                if open.pop() != Some(c) {
-                    return false;
-                }
-            }
+            c @ (b')' | b']' | b'}') if open.pop() != Some(c) => return false,
             b',' if open.is_empty() => return false,
             _ => {}
         }
