@@ -191,7 +191,7 @@ fn main() -> ExitCode {
     }
     // the whole command runs on a worker of the pool, so that the step's serial parts and its
     // parallel force loop share the same threads instead of competing for the cores
-    // one thread by default: on 2 cores two threads pay only from about 10^4 particles on (see
+    // one thread by default (on 2 cores two threads pay from about 10^3 particles on: see
     // docs/performance.md); results are bitwise the same for any count
     // (a thread comparison needs a pool as large as its largest count)
     let compared = match &cli.command {
