@@ -361,7 +361,7 @@ impl Simulation {
                             format!(
                                 "{:.3e} s at a time step of {dt:.3e} s would take {steps:.1e} \
                                  steps, more than the {MAX_PHASE_STEPS:.0e} a phase may take; \
-                                 shorten the phase or raise the mass scaling",
+                                 shorten the phase, lengthen the step or raise the mass scaling",
                                 s.duration
                             ),
                         )
