@@ -446,7 +446,7 @@ mod tests {
 
     #[test]
     fn a_die_far_wider_than_its_powder_places_it_instead_of_panicking_on_a_grid_of_its_size() {
-        // a cell list of the region at two diameters a cell would have 2.5e17 cells
+        // a cell list of the region at two diameters a cell would have 5e13 cells
         let radii = vec![1e-5; 10];
         let wide = Region::Cylinder {
             radius: 10.0,
