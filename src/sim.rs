@@ -124,9 +124,9 @@ pub struct Simulation {
 /// Steps between two safe points (signal, checkpoint and energy-growth checks).
 pub const SAFE_POINT_EVERY: u64 = 32;
 
-/// The most steps a phase may take (at a microsecond a step, about 30 years): a duration beyond it is
-/// refused as bad input, where the step count would otherwise overflow and the step be
-/// stretched to fit.
+/// The most steps a phase may take (at a microsecond a step, about 30 years): a duration
+/// beyond it is refused as bad input, where the step count would otherwise overflow and the
+/// step be stretched to fit.
 pub const MAX_PHASE_STEPS: f64 = 1e15;
 
 /// `next` (a record time) moved past `now` by steps of `every`: by repeated addition, as the
