@@ -654,6 +654,28 @@ fn in_cell_order(
     v.extend([0.0; SCAN_PAD]);
 }
 
+/// The most cells a grid over `particles` particles gets: about 8 a particle, so that a stray
+/// particle, or a region much larger than its particles, cannot blow up memory.
+pub(crate) fn max_grid_cells(particles: usize) -> f64 {
+    (8 * particles).max(27) as f64
+}
+
+/// The cells along each axis of a grid over a box of extent `ext` (finite) whose cells are at
+/// least `cell` (> 0) wide: `cell`, grown by half until the grid has at most `max_cells` cells
+/// (the Verlet list's cell list and the loose cloud's; a grid only finds neighbours, so a
+/// coarser one finds the same pairs).
+pub(crate) fn grid_dims(ext: &Vec3, mut cell: f64, max_cells: f64) -> [usize; 3] {
+    let cells_for = |c: f64| {
+        (0..3)
+            .map(|k| (ext[k] / c).floor().max(1.0))
+            .product::<f64>()
+    };
+    while cells_for(cell) > max_cells {
+        cell *= 1.5;
+    }
+    [0, 1, 2].map(|k| ((ext[k] / cell).floor() as usize).max(1))
+}
+
 /// `v` at length `len`, keeping what it holds (the caller overwrites every entry) and filling
 /// only room it did not have with `fill`: a rebuild reuses the last-but-one list's arrays
 /// without writing each entry twice.
@@ -891,18 +913,7 @@ impl VerletList {
         };
         // from here on in the grid's axes (`grid_axes`)
         let (lo, ext) = (grid_axes(lo), grid_axes(ext));
-        // cap the grid at ~8 cells per particle so a stray particle cannot blow up memory
-        let max_cells = (8 * n).max(27) as f64;
-        let mut cell = reach;
-        let cells_for = |c: f64| {
-            (0..3)
-                .map(|k| (ext[k] / c).floor().max(1.0))
-                .product::<f64>()
-        };
-        while cells_for(cell) > max_cells {
-            cell *= 1.5;
-        }
-        let dims: [usize; 3] = [0, 1, 2].map(|k| ((ext[k] / cell).floor() as usize).max(1));
+        let dims = grid_dims(&ext, reach, max_grid_cells(n));
         let ncell = dims[0] * dims[1] * dims[2];
         let scale: [f64; 3] = [0, 1, 2].map(|k| dims[k] as f64 / ext[k]);
         let coord = |p: &Vec3, k: usize| -> usize {

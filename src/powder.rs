@@ -127,7 +127,8 @@ pub fn random_loose_cloud(
     region: Region,
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<ParticleInit>, usize> {
-    cloud_with_cells(radii, region, rng, (8 * radii.len()).max(27) as f64)
+    let max_cells = crate::neighbour::max_grid_cells(radii.len());
+    cloud_with_cells(radii, region, rng, max_cells)
 }
 
 /// [`random_loose_cloud`] with a grid of at most `max_cells` cells.
@@ -138,7 +139,7 @@ fn cloud_with_cells(
     max_cells: f64,
 ) -> Result<Vec<ParticleInit>, usize> {
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
-    let mut cell = 2.0 * r_max;
+    let cell = 2.0 * r_max;
     let (lo, hi, periodic) = match region {
         Region::Cylinder { radius, z0, z1 } => (
             Vec3::new(-radius, -radius, z0),
@@ -155,17 +156,9 @@ fn cloud_with_cells(
         return Err(0);
     }
     // the grid only finds a candidate's neighbours (the overlap test is exact): cells of at
-    // least a diameter, grown until there are at most ~8 a particle, so that a region much
-    // larger than the powder cannot exhaust memory (the same cloud either way)
-    while [0, 1, 2]
-        .map(|k| (ext[k] / cell).floor().max(1.0))
-        .iter()
-        .product::<f64>()
-        > max_cells
-    {
-        cell *= 2.0;
-    }
-    let dims = [0, 1, 2].map(|k| ((ext[k] / cell).floor() as usize).max(1));
+    // least a diameter, coarser where the region is much larger than the powder (the same
+    // cloud either way)
+    let dims = crate::neighbour::grid_dims(&ext, cell, max_cells);
     let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
     let cell_of = |p: &Vec3| -> [usize; 3] {
         [0, 1, 2].map(|k| {
