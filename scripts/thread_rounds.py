@@ -5,8 +5,9 @@ Alternates `sinterdem bench pipelines/bench_dense_N.ron --threads 1` and `--thre
 processes, the same steps) for a while; the two-thread run prints the core-to-core round trip it
 timed (`bench::core_round_trip`). Prints every round, then the speed-ups grouped by round trip:
 on this project's VMs the host keeps the two virtual cores near each other (about 100 ns) or far
-apart (400-500 ns) for minutes at a time, and that, not the code, decides whether two threads
-give 1.9x or 1.5x (docs/performance.md, Threads, session 19).
+apart (400-500 ns) for minutes at a time, and that decides whether two threads give 1.9x or
+1.5x. Far apart each core keeps its full speed; the data the two threads pass each other costs
+more (docs/performance.md, Threads, sessions 19 and 21).
 
     python3 scripts/thread_rounds.py [--minutes 10] [--n 10000] [--steps 1600]
                                      [--binary target/release/sinterdem] [--csv FILE]

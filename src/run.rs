@@ -4,7 +4,7 @@ use crate::config::LoadedPipeline;
 use crate::error::{Error, InputError};
 use crate::record::Recorder;
 use crate::record::csv::CsvRecorder;
-use crate::sim::{PhaseSummary, Progress, RunSummary, Simulation};
+use crate::sim::{PhaseSummary, Progress, RunSummary, Simulation, cadence_warnings};
 use crate::units::{duration, mpa, um};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -229,6 +229,10 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
             }
         );
         total_steps += plan.steps;
+        let snapshots = p.record.rerun || p.record.mcap;
+        for w in cadence_warnings(plan, p.record.every, p.record.particles_every, snapshots) {
+            let _ = writeln!(s, "  warning ({}): {w}", plan.name);
+        }
     }
     // estimated run time from a short measured burst of steps
     let t = std::time::Instant::now();

@@ -145,6 +145,36 @@ fn advance_past(next: &mut f64, every: f64, now: f64) {
     }
 }
 
+/// What a phase's record cadence costs when it is finer than the phase's time step: the
+/// `/process` sample (the stress homogenisation) and, with a Rerun or MCAP recorder, the
+/// particle snapshot are then taken at every step. It runs, so it is a warning, not an error
+/// (`sinterdem check` prints it before the run, the run's summary after).
+pub fn cadence_warnings(
+    plan: &PhasePlan,
+    every: f64,
+    particles_every: f64,
+    snapshots: bool,
+) -> Vec<String> {
+    let mut w = Vec::new();
+    if plan.name == "filling" || plan.steps == 0 {
+        return w;
+    }
+    let dt = plan.dt;
+    if every < dt {
+        w.push(format!(
+            "record.every ({every:.3e} s) is shorter than the time step ({dt:.3e} s): every step \
+             is sampled and its stresses averaged"
+        ));
+    }
+    if snapshots && particles_every < dt {
+        w.push(format!(
+            "record.particles_every ({particles_every:.3e} s) is shorter than the time step \
+             ({dt:.3e} s): every particle is recorded at every step"
+        ));
+    }
+    w
+}
+
 impl Simulation {
     /// Build the world: particles, container, resources, schedules.
     pub fn new(loaded: &LoadedPipeline) -> Result<Self, Error> {
@@ -843,6 +873,12 @@ impl Simulation {
                 c.energies.clear();
                 c.last_recorded_step = u64::MAX;
                 c.warnings.clear();
+                c.warnings.extend(cadence_warnings(
+                    &plan,
+                    every,
+                    particles_every,
+                    self.pipeline.record.rerun || self.pipeline.record.mcap,
+                ));
                 c.wall_seconds = 0.0;
                 c.phase_start = (p.time, p.step);
                 c.phase_starts
@@ -1267,7 +1303,7 @@ fn energy_ratio(energies: &[(f64, f64)]) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::advance_past;
+    use super::{PhasePlan, advance_past, cadence_warnings};
 
     #[test]
     fn a_record_cadence_moves_past_the_clock_by_the_same_additions_as_before() {
@@ -1290,5 +1326,29 @@ mod tests {
         let mut next = 0.0;
         advance_past(&mut next, 1e-6, 1.0);
         assert!(next > 1.0 && next <= 1.0 + 1e-6, "{next}");
+    }
+
+    #[test]
+    fn a_record_cadence_finer_than_the_time_step_is_a_warning_naming_its_field() {
+        let plan = |name| PhasePlan {
+            name,
+            dt: 1e-3,
+            critical_dt: 5e-3,
+            stable_dt: 2e-3,
+            mass_scaling: 1.0,
+            steps: 1000,
+            duration: 1.0,
+        };
+        assert!(cadence_warnings(&plan("compaction"), 1e-2, 1e-1, true).is_empty());
+        let w = cadence_warnings(&plan("compaction"), 1e-4, 1e-1, true);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("record.every (1.000e-4 s)"), "{w:?}");
+        let w = cadence_warnings(&plan("sintering"), 1e-4, 1e-4, true);
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w[1].starts_with("record.particles_every"), "{w:?}");
+        // snapshots are taken only for a Rerun or MCAP recording
+        assert_eq!(cadence_warnings(&plan("sintering"), 1e-4, 1e-4, false).len(), 1);
+        // the filling takes no samples on the cadence
+        assert!(cadence_warnings(&plan("filling"), 1e-4, 1e-4, true).is_empty());
     }
 }

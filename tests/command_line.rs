@@ -169,6 +169,37 @@ fn check_prints_the_time_steps_of_every_phase() {
 }
 
 #[test]
+fn check_warns_when_the_record_cadence_is_finer_than_the_time_step() {
+    let (code, out, err) = sinterdem(&["check", "--set", "powder.count=200"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.contains("warning"), "{out}");
+    let (code, out, err) = sinterdem(&[
+        "check",
+        "--set",
+        "powder.count=200",
+        "--set",
+        "record.every=1e-30",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let warned: Vec<&str> = out
+        .lines()
+        .filter(|l| l.contains("warning") && l.contains("record.every (1.000e-30 s)"))
+        .collect();
+    // every phase but the filling, which takes no samples on the cadence
+    for phase in ["compaction", "heating", "sintering", "cooling", "unloading"] {
+        assert_eq!(
+            warned
+                .iter()
+                .filter(|l| l.contains(&format!("({phase})")))
+                .count(),
+            1,
+            "{phase}: {out}"
+        );
+    }
+    assert_eq!(warned.len(), 5, "{out}");
+}
+
+#[test]
 fn cold_compaction_pipeline_reaches_30_mpa_at_the_end_of_compaction() {
     let out = scratch("cold");
     let pipeline = common::project("pipelines/cold_compaction.ron");
