@@ -69,10 +69,28 @@ impl DieState {
 /// The velocity is capped at `0.05 H/τ`; the integral is frozen while the cap is active. The
 /// gain is also capped at `0.5/(n k_n Δt)`, `n` the particles touching the punch, so the servo
 /// is stable on its own whatever `K` (one or two particles in a die make `K` meaningless).
+///
+/// When a new phase changes the mass scaling or the time step, `G` and `τ` change at once (τ ∝
+/// √S), and with them the integral's term `G ∫ e dt / T_i`, the velocity that holds a steady
+/// creep. Where that term would grow (a lighter phase), the integral is rescaled so that it goes
+/// on unchanged (bumpless transfer): otherwise a phase whose S is 10⁴× below the last one would
+/// drive the punch with 10⁴× the last phase's creep rate. Where it would shrink (a heavier
+/// phase), it shrinks: the last phase's rate, often a pressure ramp's, is not carried into a
+/// hold.
 #[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PunchServo {
     /// ∫ e dt, N s.
     pub integral: f64,
+    /// The integral's coefficient `G / T_i` (1/(N s) · m/s) at the last update, with the mass
+    /// scaling and time step it was computed at; 0 before the first update.
+    #[serde(default)]
+    pub coefficient: f64,
+    /// Mass scaling of the last update.
+    #[serde(default)]
+    pub mass_scaling: f64,
+    /// Time step of the last update, s.
+    #[serde(default)]
+    pub dt: f64,
 }
 
 /// Inputs of one servo update.
@@ -145,6 +163,20 @@ impl PunchServo {
         let error = inp.contact_force - inp.pressure * area;
         let feed_forward = -inp.pressure_rate * area / k;
         let v_max = 0.05 * h / tau;
+        let coefficient = gain / (2.0 * tau);
+        if self.coefficient > 0.0
+            && coefficient > self.coefficient
+            && (inp.mass_scaling != self.mass_scaling || inp.dt != self.dt)
+        {
+            self.integral *= self.coefficient / coefficient;
+        }
+        (self.coefficient, self.mass_scaling, self.dt) = (coefficient, inp.mass_scaling, inp.dt);
+        // the integral alone may not ask for more than the cap: frozen beyond it (below), it
+        // would hold the punch at the cap for ever (a transfer from a phase of far faster
+        // dynamics could leave it there)
+        if coefficient > 0.0 && (coefficient * self.integral).abs() > v_max {
+            self.integral = (v_max / coefficient).copysign(self.integral);
+        }
         let v = feed_forward + gain * (error + self.integral / (2.0 * tau));
         if v.abs() < v_max {
             self.integral += error * inp.dt;
@@ -165,5 +197,76 @@ pub fn outside(walls: &Walls, x: &Vec3, margin: f64) -> bool {
                 || x.z > g.top + margin
         }
         Walls::Periodic(_) | Walls::Open => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{PunchServo, ServoInput};
+
+    /// A hold's inputs at mass scaling `s` with a punch force `error` N above the applied one.
+    fn hold(s: f64, error: f64) -> ServoInput {
+        let (area, pressure) = (std::f64::consts::PI * 1e-8, 30e6);
+        ServoInput {
+            contact_force: pressure * area + error,
+            punch_contacts: 20,
+            pressure,
+            pressure_rate: 0.0,
+            coordination: 6.0,
+            solid_volume: 0.6 * area * 1e-4,
+            mean_radius: 8e-6,
+            stiffness: 1e5,
+            density: 5910.0,
+            mass_scaling: s,
+            dt: 1e-3 * (s / 1e14).sqrt(),
+        }
+    }
+
+    #[test]
+    fn a_lighter_phase_carries_the_servos_creep_velocity_over_and_a_heavier_one_lowers_it() {
+        let (area, h) = (std::f64::consts::PI * 1e-8, 1e-4);
+        let mut servo = PunchServo::default();
+        // a steady error builds the integral up at S = 1e14
+        for _ in 0..200 {
+            servo.velocity(&hold(1e14, 1e-4), area, h);
+        }
+        let creep = |servo: &PunchServo, s: f64| {
+            // the integral's term alone: the velocity at no error minus that at no integral
+            let mut with = servo.clone();
+            let mut without = servo.clone();
+            without.integral = 0.0;
+            with.velocity(&hold(s, 0.0), area, h) - without.velocity(&hold(s, 0.0), area, h)
+        };
+        let before = creep(&servo, 1e14);
+        assert!(before != 0.0);
+        // 10⁴× lighter: G/T_i grows 10⁴×; the term goes on, not 10⁴× faster
+        let lighter = creep(&servo, 1e10);
+        assert!(
+            (lighter / before - 1.0).abs() < 1e-9,
+            "{lighter} against {before}"
+        );
+        // 10⁴× heavier: the term shrinks with G/T_i, as it always did
+        let heavier = creep(&servo, 1e18);
+        assert!(
+            heavier.abs() < 1e-3 * before.abs(),
+            "{heavier} against {before}"
+        );
+    }
+
+    #[test]
+    fn the_servos_integral_alone_never_holds_the_punch_beyond_its_velocity_cap() {
+        let (area, h) = (std::f64::consts::PI * 1e-8, 1e-4);
+        let mut servo = PunchServo {
+            integral: 1e30,
+            ..Default::default()
+        };
+        // the first update clamps the integral to what the cap allows; the punch force then
+        // falls short (a negative error) and the punch turns back within a few steps
+        let mut v = servo.velocity(&hold(1e14, 0.0), area, h);
+        let cap = v;
+        for _ in 0..50 {
+            v = servo.velocity(&hold(1e14, -1e-3), area, h);
+        }
+        assert!(cap > 0.0 && v < cap, "{v} against the cap {cap}");
     }
 }

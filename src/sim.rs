@@ -425,7 +425,23 @@ impl Simulation {
                         Walls::Open => 0.0,
                     };
                     let budget = 40.0 * height / v_t;
-                    ((budget / dt).ceil() as u64, budget, dt)
+                    let steps = (budget / dt).ceil();
+                    // a NaN count (an open container's zero height at no speed) is refused too
+                    if steps.is_nan() || steps > MAX_PHASE_STEPS {
+                        return Err(field_err(
+                            &format!("phases.{k}"),
+                            format!(
+                                "the fill's step budget comes out as {steps:.1e} steps (the time \
+                                 to settle from a height of {height:.3e} m at a contact period of \
+                                 {t_n:.3e} s, at a time step of {dt:.3e} s), more than the \
+                                 {MAX_PHASE_STEPS:.0e} a phase may take; check \
+                                 material.contact_stiffness, material.density, powder.radius \
+                                 and the filling's mass scaling"
+                            ),
+                        )
+                        .into());
+                    }
+                    (steps as u64, budget, dt)
                 }
             };
             plans.push(PhasePlan {
@@ -525,10 +541,13 @@ impl Simulation {
             process.dt = plan.dt;
             let previous = std::mem::replace(&mut process.mass_scaling, plan.mass_scaling);
             process.gravity = spec.and_then(|s| s.gravity);
-            // a phase with another mass scaling: the inertia m·S changes at once; the particles
-            // keep their momentum (v ← v S_old/S_new), as a body whose mass is increased at
-            // rest does, so a heavier phase does not start with a burst of kinetic energy
-            if k > 0 && previous != plan.mass_scaling {
+            // a phase with another mass scaling: the inertia m·S changes at once. In a heavier
+            // phase the particles keep their momentum (v ← v S_old/S_new), as a body whose mass
+            // is increased at rest does, so it does not start with a burst of kinetic energy. In
+            // a lighter one they keep their velocity: momentum would multiply it by S_old/S_new
+            // (27 000 for a 10 s hold after a 27.5 min heating) and blow the packing apart in a
+            // few steps. Either way the kinetic energy ½ m S v² does not grow.
+            if k > 0 && previous < plan.mass_scaling {
                 let factor = previous / plan.mass_scaling;
                 for mut v in world.query::<&mut Velocity>().iter_mut(world) {
                     v.0 *= factor;
@@ -942,7 +961,12 @@ impl Simulation {
                     advance_past(&mut c.next_particles, particles_every, time + 0.5 * plan.dt);
                 }
                 self.record(recorders, sample.clone(), particles)?;
-                advance_past(&mut c.next_record, every, time + 0.5 * plan.dt);
+                // the next record past this one by half the next phase's step, as that phase's
+                // steps test it: not at its first step (this same state), and not half of this
+                // phase's step late (which once hid the first 0.3 s of a 1 s sintering after a
+                // heating of 0.57 s steps)
+                let next_dt = self.plans.get(k + 1).map_or(plan.dt, |p| p.dt);
+                advance_past(&mut c.next_record, every, time + 0.5 * next_dt);
             }
             let energies = &c.energies;
             let mut warnings = std::mem::take(&mut c.warnings);
@@ -1347,7 +1371,10 @@ mod tests {
         assert_eq!(w.len(), 2, "{w:?}");
         assert!(w[1].starts_with("record.particles_every"), "{w:?}");
         // snapshots are taken only for a Rerun or MCAP recording
-        assert_eq!(cadence_warnings(&plan("sintering"), 1e-4, 1e-4, false).len(), 1);
+        assert_eq!(
+            cadence_warnings(&plan("sintering"), 1e-4, 1e-4, false).len(),
+            1
+        );
         // the filling takes no samples on the cadence
         assert!(cadence_warnings(&plan("filling"), 1e-4, 1e-4, true).is_empty());
     }

@@ -151,3 +151,41 @@ fn a_neck_radius_at_its_floor_stays_finite() {
     let d = |k: usize| s.phases[k].last.relative_density;
     assert!(d(3) > d(1), "sintering densifies: {} → {}", d(1), d(3));
 }
+
+/// A hold with 10⁴× less mass scaling than the heating before it. Keeping the particles'
+/// momentum there multiplied their velocities by 10⁴, and the servo's integral term did the
+/// same: the punch stress swung between 0.15 and 3.9 times the pressure, and a 10 s hold after
+/// the NiAl heating blew apart in five steps.
+#[test]
+fn a_short_hold_with_far_less_mass_scaling_than_the_heating_stays_at_the_pressure() {
+    let s = run(
+        "small_hot_press.ron",
+        &[
+            "phases.3.integrator.mass_scaling=1e10",
+            "phases.3.duration=2.0",
+            "record.every=0.05",
+        ],
+    )
+    .unwrap();
+    assert!(finite(&s));
+    let hold: Vec<_> = s
+        .samples
+        .iter()
+        .filter(|x| x.phase == "sintering")
+        .collect();
+    assert!(hold.len() >= 30, "{} samples in the hold", hold.len());
+    for x in &hold {
+        assert!(
+            (x.punch_stress / 30e6 - 1.0).abs() < 0.02,
+            "t = {} s: punch stress {} Pa",
+            x.time,
+            x.punch_stress
+        );
+        assert!(
+            x.max_relative_overlap < 0.15,
+            "t = {} s: overlap {}",
+            x.time,
+            x.max_relative_overlap
+        );
+    }
+}
