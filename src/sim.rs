@@ -547,10 +547,16 @@ impl Simulation {
             // a lighter one they keep their velocity: momentum would multiply it by S_old/S_new
             // (27 000 for a 10 s hold after a 27.5 min heating) and blow the packing apart in a
             // few steps. Either way the kinetic energy ½ m S v² does not grow.
+            // The punch moves with its particles: its last velocity, which the wall damping
+            // reads until the servo's first update, follows the same rule. Left at a light
+            // phase's speed, it met the heavy phase's damping (∝ √S) in a force of 4e5 N.
             if k > 0 && previous < plan.mass_scaling {
                 let factor = previous / plan.mass_scaling;
                 for mut v in world.query::<&mut Velocity>().iter_mut(world) {
                     v.0 *= factor;
+                }
+                if let Walls::Die(d) = &mut *world.resource_mut::<Walls>() {
+                    d.geometry.top_velocity *= factor;
                 }
             }
         }

@@ -189,3 +189,26 @@ fn a_short_hold_with_far_less_mass_scaling_than_the_heating_stays_at_the_pressur
         );
     }
 }
+
+/// A hold of a single step at S = 1 between a heating and a cooling at S = 1e14. The punch left
+/// the hold at the hold's speed, and the cooling's first step met it with its own wall damping
+/// (∝ √S): a force of about 4e5 N on the punch's particles, which threw them out of the die.
+#[test]
+fn a_hold_of_one_light_step_between_heavy_phases_does_not_throw_the_punch() {
+    let s = run(
+        "small_hot_press.ron",
+        &[
+            "phases.3.integrator.mass_scaling=1.0",
+            "phases.3.duration=1e-9",
+        ],
+    )
+    .unwrap();
+    assert!(finite(&s));
+    assert_eq!(s.phases[3].steps, 1);
+    let cooling = &s.phases[4].last;
+    assert!(
+        (cooling.punch_stress / 30e6 - 1.0).abs() < 0.02,
+        "end of cooling: {}",
+        cooling.punch_stress
+    );
+}
