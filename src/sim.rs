@@ -961,17 +961,17 @@ impl Simulation {
                 c.energies
                     .push((sample.kinetic_energy, sample.elastic_energy));
                 let time = sample.time;
-                let particles =
-                    time + 0.5 * plan.dt >= c.next_particles || k + 1 == self.pipeline.phases.len();
-                if particles {
-                    advance_past(&mut c.next_particles, particles_every, time + 0.5 * plan.dt);
-                }
-                self.record(recorders, sample.clone(), particles)?;
-                // the next record past this one by half the next phase's step, as that phase's
-                // steps test it: not at its first step (this same state), and not half of this
+                // the next records past this one by half the next phase's step, as that phase's
+                // steps test them: not at its first step (this same state), and not half of this
                 // phase's step late (which once hid the first 0.3 s of a 1 s sintering after a
                 // heating of 0.57 s steps)
                 let next_dt = self.plans.get(k + 1).map_or(plan.dt, |p| p.dt);
+                let particles =
+                    time + 0.5 * plan.dt >= c.next_particles || k + 1 == self.pipeline.phases.len();
+                if particles {
+                    advance_past(&mut c.next_particles, particles_every, time + 0.5 * next_dt);
+                }
+                self.record(recorders, sample.clone(), particles)?;
                 advance_past(&mut c.next_record, every, time + 0.5 * next_dt);
             }
             let energies = &c.energies;
