@@ -8,11 +8,33 @@ pub fn um(m: f64) -> String {
 pub fn mpa(pa: f64) -> String {
     format!("{:.3} MPa", pa * 1e-6)
 }
-/// Seconds as a short duration.
+/// Seconds as a short duration: seconds, minutes from 2 min, hours from 2 h, days from 2 days,
+/// years from 2 years (a run estimate of 10¹⁴ particle-steps is years, not 3·10⁷ minutes).
 pub fn duration(s: f64) -> String {
-    if s >= 120.0 {
+    const YEAR: f64 = 365.25 * 86400.0;
+    if s >= 2.0 * YEAR {
+        format!("{:.3e} years", s / YEAR)
+    } else if s >= 2.0 * 86400.0 {
+        format!("{:.1} days", s / 86400.0)
+    } else if s >= 7200.0 {
+        format!("{:.1} h", s / 3600.0)
+    } else if s >= 120.0 {
         format!("{:.1} min", s / 60.0)
     } else {
         format!("{s:.3} s")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::duration;
+
+    #[test]
+    fn a_duration_is_printed_in_the_largest_unit_it_holds_twice() {
+        assert_eq!(duration(60.0), "60.000 s");
+        assert_eq!(duration(1650.0), "27.5 min");
+        assert_eq!(duration(3.0 * 3600.0), "3.0 h");
+        assert_eq!(duration(3.0 * 86400.0), "3.0 days");
+        assert_eq!(duration(1.98e9), "6.274e1 years");
     }
 }
