@@ -234,20 +234,55 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
             let _ = writeln!(s, "  warning ({}): {w}", plan.name);
         }
     }
-    // estimated run time from a short measured burst of steps
-    let t = std::time::Instant::now();
+    // estimated run time from a short measured burst of steps, after a few that build the
+    // first neighbour list (which once made the burst 4× the run's own cost per step)
     sim.begin_phase(0);
+    for _ in 0..5 {
+        sim.step(crate::process::StepMode::Advance);
+    }
+    let t = std::time::Instant::now();
     let burst = 20;
     for _ in 0..burst {
         sim.step(crate::process::StepMode::Advance);
     }
     let per_step = t.elapsed().as_secs_f64() / burst as f64;
-    let _ = writeln!(
-        s,
-        "estimated  {:.3e} particle-steps, about {} of wall time (at {:.0} ns per particle-step)",
-        total_steps as f64 * n as f64,
-        duration(per_step * total_steps as f64),
-        per_step / n as f64 * 1e9
-    );
+    // a fill stops once settled: its step count is a budget, not a cost
+    let fill: u64 = sim
+        .plans
+        .iter()
+        .filter(|p| p.name == "filling")
+        .map(|p| p.steps)
+        .sum();
+    let timed = total_steps - fill;
+    if fill > 0 {
+        // the burst ran on the loose powder, which has hardly any contacts yet
+        let _ = write!(
+            s,
+            "estimated  {:.3e} particle-steps after the fill, at least about {} of wall time (at \
+             {:.0} ns per particle-step on the loose powder; a dense packing costs more a step)",
+            timed as f64 * n as f64,
+            duration(per_step * timed as f64),
+            per_step / n as f64 * 1e9
+        );
+    } else {
+        let _ = write!(
+            s,
+            "estimated  {:.3e} particle-steps, about {} of wall time (at {:.0} ns per \
+             particle-step)",
+            timed as f64 * n as f64,
+            duration(per_step * timed as f64),
+            per_step / n as f64 * 1e9
+        );
+    }
+    if fill > 0 {
+        let _ = write!(
+            s,
+            ", plus the fill: it stops once settled, within at most {:.3e} particle-steps \
+             (about {})",
+            fill as f64 * n as f64,
+            duration(per_step * fill as f64)
+        );
+    }
+    let _ = writeln!(s);
     Ok(s)
 }

@@ -166,6 +166,12 @@ fn check_prints_the_time_steps_of_every_phase() {
         out.contains("critical") && out.contains("sintering") && out.contains("particles  200"),
         "{out}"
     );
+    // the fill's step count is a budget: the estimate keeps it apart
+    let estimate = out.lines().find(|l| l.starts_with("estimated")).unwrap();
+    assert!(
+        estimate.contains("after the fill") && estimate.contains("within at most"),
+        "{estimate}"
+    );
 }
 
 #[test]
