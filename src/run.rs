@@ -210,7 +210,8 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
         "{:<11} {:>12} {:>12} {:>12} {:>9} {:>10} {:>12}",
         "phase", "dt [s]", "critical [s]", "stable [s]", "S", "duration", "steps"
     );
-    let mut total_steps = 0u64;
+    // a fill stops once settled: its step count is a budget, not a cost
+    let (mut timed, mut fill) = (0u64, 0u64);
     for plan in &sim.plans {
         let _ = writeln!(
             s,
@@ -228,7 +229,11 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
                 ""
             }
         );
-        total_steps += plan.steps;
+        if plan.name == "filling" {
+            fill += plan.steps;
+        } else {
+            timed += plan.steps;
+        }
         let snapshots = p.record.rerun || p.record.mcap;
         for w in cadence_warnings(plan, p.record.every, p.record.particles_every, snapshots) {
             let _ = writeln!(s, "  warning ({}): {w}", plan.name);
@@ -246,41 +251,28 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
         sim.step(crate::process::StepMode::Advance);
     }
     let per_step = t.elapsed().as_secs_f64() / burst as f64;
-    // a fill stops once settled: its step count is a budget, not a cost
-    let fill: u64 = sim
-        .plans
-        .iter()
-        .filter(|p| p.name == "filling")
-        .map(|p| p.steps)
-        .sum();
-    let timed = total_steps - fill;
+    let particle_steps = |steps: u64| steps as f64 * n as f64;
+    let ns = per_step / n as f64 * 1e9;
     if fill > 0 {
         // the burst ran on the loose powder, which has hardly any contacts yet
         let _ = write!(
             s,
             "estimated  {:.3e} particle-steps after the fill, at least about {} of wall time (at \
-             {:.0} ns per particle-step on the loose powder; a dense packing costs more a step)",
-            timed as f64 * n as f64,
+             {ns:.0} ns per particle-step on the loose powder; a dense packing costs more a \
+             step), plus the fill: it stops once settled, within at most {:.3e} particle-steps \
+             (about {})",
+            particle_steps(timed),
             duration(per_step * timed as f64),
-            per_step / n as f64 * 1e9
+            particle_steps(fill),
+            duration(per_step * fill as f64)
         );
     } else {
         let _ = write!(
             s,
-            "estimated  {:.3e} particle-steps, about {} of wall time (at {:.0} ns per \
+            "estimated  {:.3e} particle-steps, about {} of wall time (at {ns:.0} ns per \
              particle-step)",
-            timed as f64 * n as f64,
-            duration(per_step * timed as f64),
-            per_step / n as f64 * 1e9
-        );
-    }
-    if fill > 0 {
-        let _ = write!(
-            s,
-            ", plus the fill: it stops once settled, within at most {:.3e} particle-steps \
-             (about {})",
-            fill as f64 * n as f64,
-            duration(per_step * fill as f64)
+            particle_steps(timed),
+            duration(per_step * timed as f64)
         );
     }
     let _ = writeln!(s);

@@ -9,11 +9,14 @@ pub fn mpa(pa: f64) -> String {
     format!("{:.3} MPa", pa * 1e-6)
 }
 /// Seconds as a short duration: seconds, minutes from 2 min, hours from 2 h, days from 2 days,
-/// years from 2 years (a run estimate of 10¹⁴ particle-steps is years, not 3·10⁷ minutes).
+/// years from 2 years, in powers of ten from 10⁴ years (a run estimate of 10¹⁴ particle-steps
+/// is years, not 3·10⁷ minutes).
 pub fn duration(s: f64) -> String {
     const YEAR: f64 = 365.25 * 86400.0;
-    if s >= 2.0 * YEAR {
-        format!("{:.3e} years", s / YEAR)
+    if s >= 1e4 * YEAR {
+        format!("{:.2e} years", s / YEAR)
+    } else if s >= 2.0 * YEAR {
+        format!("{:.1} years", s / YEAR)
     } else if s >= 2.0 * 86400.0 {
         format!("{:.1} days", s / 86400.0)
     } else if s >= 7200.0 {
@@ -35,6 +38,8 @@ mod tests {
         assert_eq!(duration(1650.0), "27.5 min");
         assert_eq!(duration(3.0 * 3600.0), "3.0 h");
         assert_eq!(duration(3.0 * 86400.0), "3.0 days");
-        assert_eq!(duration(1.98e9), "6.274e1 years");
+        // 1.98e9 s / (365.25 × 86400 s) = 62.74 years
+        assert_eq!(duration(1.98e9), "62.7 years");
+        assert_eq!(duration(1e4 * 365.25 * 86400.0), "1.00e4 years");
     }
 }
