@@ -534,7 +534,7 @@ fn integrate(
     mut tally: ResMut<StepTally>,
     mut stale: ResMut<ComponentsStale>,
 ) {
-    let blocks = &contacts.blocks;
+    let blocks = &mut contacts.blocks;
     let (bad, moved) = match &*walls {
         Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference, blocks),
         _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference, blocks),
@@ -556,7 +556,7 @@ fn integrate_in<S: Space>(
     bodies: &mut SolverBodies,
     process: &Process,
     reference: &[Vec3],
-    blocks: &crate::neighbour::PairBlocks,
+    blocks: &mut crate::neighbour::PairBlocks,
 ) -> (Option<usize>, Option<f64>) {
     let u = crate::integrate::Update {
         dt: process.dt,
@@ -565,49 +565,211 @@ fn integrate_in<S: Space>(
         // one at a time; the same bits either way)
         vector: PairKernel::detect() != PairKernel::Scalar,
     };
+    // the cross slots, unless the update adds them: the next force pass writes every one
+    let mut slots = if blocks.pending {
+        Vec::new()
+    } else {
+        std::mem::take(&mut blocks.cross_force)
+    };
+    let blocks_ = &*blocks;
     let SolverBodies { x, v, f, m, .. } = bodies;
     let measured = reference.len() == x.len();
     // particles first..first + x.len(): the first non-finite one and the largest displacement
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
-        blocks.add_pending(first, f);
+        blocks_.add_pending(first, f);
         let reference = measured.then(|| &reference[first..first + x.len()]);
         let run = crate::integrate::Run::new(x, v, f, m, reference);
         let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
-    let s = blocks.split.row;
-    let (bad, moved) = if crate::workers::owns_halves(x.len()) && blocks.split.falls_inside(x.len())
-    {
-        // each thread the particles whose forces it summed (`forces::owned_halves`)
-        let (xa, xb) = x.split_at_mut(s);
-        let (va, vb) = v.split_at_mut(s);
-        let (fa, fb) = f.split_at_mut(s);
-        let (ma, mb) = m.split_at(s);
-        let (a, b) = rayon::join(|| run(0, xa, va, fa, ma), || run(s, xb, vb, fb, mb));
-        (a.0.or(b.0), a.1.max(b.1))
-    } else if crate::workers::shares_one_block(x.len()) {
-        use rayon::prelude::*;
-        // in the force loop's blocks, so that a thread updates the particles it summed; a
-        // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
-        let n = x.len();
-        let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
-            n.div_ceil(2)
+    let (bad, moved) =
+        if crate::workers::owns_halves(x.len()) && blocks_.split.falls_inside(x.len()) {
+            // each thread the particles whose forces it summed (`forces::owned_halves`)
+            let halves = Piece {
+                first: 0,
+                x,
+                v,
+                f,
+                m,
+            };
+            update_owned_halves(&run, halves, &blocks_.split, &blocks_.col_start, &mut slots)
+        } else if crate::workers::shares_one_block(x.len()) {
+            use rayon::prelude::*;
+            // in the force loop's blocks, so that a thread updates the particles it summed; a
+            // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
+            let n = x.len();
+            let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
+                n.div_ceil(2)
+            } else {
+                crate::neighbour::PairBlocks::size_for(n)
+            };
+            x.par_chunks_mut(size)
+                .zip(v.par_chunks_mut(size))
+                .zip(f.par_chunks_mut(size))
+                .zip(m.par_chunks(size))
+                .enumerate()
+                .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
+                // rayon keeps the chunks' order in a reduction: the first non-finite one wins
+                .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
         } else {
-            crate::neighbour::PairBlocks::size_for(n)
+            run(0, x, v, f, m)
         };
-        x.par_chunks_mut(size)
-            .zip(v.par_chunks_mut(size))
-            .zip(f.par_chunks_mut(size))
-            .zip(m.par_chunks(size))
-            .enumerate()
-            .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
-            // rayon keeps the chunks' order in a reduction: the first non-finite one wins
-            .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
-    } else {
-        run(0, x, v, f, m)
-    };
+    if !blocks.pending {
+        blocks.cross_force = slots;
+    }
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
+}
+
+/// A run of particles of the update: `first..first + x.len()`, and their slices.
+struct Piece<'a> {
+    first: usize,
+    x: &'a mut [Vec3],
+    v: &'a mut [Vec3],
+    f: &'a mut [Vec3],
+    m: &'a [f64],
+}
+
+impl<'a> Piece<'a> {
+    /// The particles before `at` and those from it on.
+    fn cut(self, at: usize) -> (Piece<'a>, Piece<'a>) {
+        let k = at - self.first;
+        let (xa, xb) = self.x.split_at_mut(k);
+        let (va, vb) = self.v.split_at_mut(k);
+        let (fa, fb) = self.f.split_at_mut(k);
+        let (ma, mb) = self.m.split_at(k);
+        let before = Piece {
+            first: self.first,
+            x: xa,
+            v: va,
+            f: fa,
+            m: ma,
+        };
+        let after = Piece {
+            first: at,
+            x: xb,
+            v: vb,
+            f: fb,
+            m: mb,
+        };
+        (before, after)
+    }
+}
+
+/// The first non-finite particle and the largest displacement of two runs of the update.
+fn either(a: (Option<usize>, f64), b: (Option<usize>, f64)) -> (Option<usize>, f64) {
+    let bad = match (a.0, b.0) {
+        (Some(p), Some(q)) => Some(p.min(q)),
+        (p, q) => p.or(q),
+    };
+    (bad, a.1.max(b.1))
+}
+
+/// The positions and velocities of the first thread's ghosts, as the second hands them over.
+type Ghosts<'a> = [(&'a [Vec3], &'a [Vec3]); crate::forces::MAX_GHOST_RUNS];
+
+/// Hands the ghosts updated so far over when dropped, even if the update panics (the first
+/// thread waits for them).
+struct Handoff<'h, 'a> {
+    to: &'h std::sync::OnceLock<Ghosts<'a>>,
+    ghosts: Ghosts<'a>,
+}
+
+impl Drop for Handoff<'_, '_> {
+    fn drop(&mut self) {
+        let _ = self.to.set(std::mem::take(&mut self.ghosts));
+    }
+}
+
+/// The update of `all` particles with two threads that own halves (`forces::owned_halves`):
+/// each updates the particles whose forces it summed. The first thread's next force pass
+/// reads its ghosts (`SplitRows::ghosts`: the second's particles its pairs reach) and writes
+/// their cross slots, lines the other core holds; far apart cores (a round trip of 400 ns)
+/// then wait for each in the pass's first rows. So the second thread updates the ghosts first
+/// and hands them over, and the first, done with its own particles, reads them and clears
+/// their slots (`slots`; the next pass writes every one), while the second updates the rest.
+/// The first does that only if the second has started: it does not wait for a task that it
+/// may have to run itself.
+fn update_owned_halves<R>(
+    run: &R,
+    all: Piece,
+    split: &crate::forces::SplitRows,
+    col_start: &[u32],
+    slots: &mut [Vec3],
+) -> (Option<usize>, f64)
+where
+    R: Fn(usize, &mut [Vec3], &mut [Vec3], &mut [Vec3], &[f64]) -> (Option<usize>, f64) + Sync,
+{
+    use std::sync::atomic::{AtomicBool, Ordering};
+    const RUNS: usize = crate::forces::MAX_GHOST_RUNS;
+    let (own, mut rest) = all.cut(split.row);
+    let mut ghosts: [Option<Piece>; RUNS] = std::array::from_fn(|_| None);
+    let mut gaps: [Option<Piece>; RUNS + 1] = std::array::from_fn(|_| None);
+    for (k, &(g0, g1)) in split.ghosts.iter().enumerate() {
+        let (gap, from_ghost) = rest.cut(g0 as usize);
+        let (ghost, after) = from_ghost.cut(g1 as usize);
+        (gaps[k], ghosts[k], rest) = (Some(gap), Some(ghost), after);
+    }
+    gaps[split.ghosts.len()] = Some(rest);
+    let started = AtomicBool::new(false);
+    let handed = std::sync::OnceLock::new();
+    let first = || {
+        let updated = run(own.first, own.x, own.v, own.f, own.m);
+        if started.load(Ordering::Acquire) {
+            let mut spins = 0u32;
+            let ghosts: &Ghosts = loop {
+                if let Some(g) = handed.get() {
+                    break g;
+                }
+                if spins < 4096 {
+                    spins += 1;
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            };
+            // one read a cache line (two particles are 48 bytes)
+            let mut sum = 0.0;
+            for (x, v) in ghosts {
+                sum += x
+                    .iter()
+                    .zip(*v)
+                    .step_by(2)
+                    .map(|(x, v)| x.x + v.x)
+                    .sum::<f64>();
+            }
+            std::hint::black_box(sum);
+            for &(g0, g1) in &split.ghosts {
+                let places = col_start[g0 as usize] as usize..col_start[g1 as usize] as usize;
+                // (none if the update adds the slots itself)
+                if let Some(slots) = slots.get_mut(places) {
+                    slots.fill(Vec3::zeros());
+                }
+            }
+        }
+        updated
+    };
+    let second = || {
+        started.store(true, Ordering::Release);
+        let mut hand = Handoff {
+            to: &handed,
+            ghosts: Default::default(),
+        };
+        let mut updated = (None, 0.0);
+        for (k, g) in ghosts.into_iter().enumerate() {
+            if let Some(g) = g {
+                updated = either(updated, run(g.first, &mut *g.x, &mut *g.v, g.f, g.m));
+                hand.ghosts[k] = (g.x, g.v);
+            }
+        }
+        drop(hand);
+        for g in gaps.into_iter().flatten() {
+            updated = either(updated, run(g.first, g.x, g.v, g.f, g.m));
+        }
+        updated
+    };
+    let (a, b) = rayon::join(first, second);
+    either(a, b)
 }
 
 fn advance_clock(mut process: ResMut<Process>) {

@@ -410,7 +410,7 @@ fn the_crossing_pairs_of_a_split_are_the_first_rows_pairs_reaching_past_it_in_pa
 }
 
 #[test]
-fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_with_slots_from_before_it() {
+fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_its_first_rows_reach() {
     // blocks of 96 rows; rows reach up to 40 ahead, so pairs cross the split inside its block
     // and leave the block for the next
     let (pairs, start) = rows_of(1000);
@@ -465,6 +465,33 @@ fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_with_slots_f
         assert!(
             slotted.contains(&r.0) && slotted.contains(&(r.1 - 1)),
             "run {r:?} begins and ends with a slotted particle"
+        );
+    }
+    // the first task's ghosts: every particle from the split on that a row before it pairs
+    // with, in at most `MAX_GHOST_RUNS` runs that begin and end with one
+    let ghosts: std::collections::BTreeSet<u32> = pairs
+        .iter()
+        .filter(|&&(i, j)| (i as usize) < row && j as usize >= row)
+        .map(|&(_, j)| j)
+        .collect();
+    assert!(ghosts.is_superset(&slotted) && ghosts.len() > slotted.len());
+    let runs = &split.ghosts;
+    assert!(
+        !runs.is_empty()
+            && runs.len() <= sinterdem::forces::MAX_GHOST_RUNS
+            && runs.windows(2).all(|w| w[0].1 < w[1].0),
+        "at most four runs, in order, apart: {runs:?}"
+    );
+    for &j in &ghosts {
+        assert!(
+            runs.iter().any(|r| (r.0..r.1).contains(&j)),
+            "ghost {j} in a run"
+        );
+    }
+    for r in runs {
+        assert!(
+            ghosts.contains(&r.0) && ghosts.contains(&(r.1 - 1)),
+            "run {r:?} begins and ends with a ghost"
         );
     }
 }

@@ -113,3 +113,73 @@ fn one_and_two_threads_and_two_runs_give_identical_recordings() {
     let again = recordings_with(1);
     assert!(one == again, "two runs of the same pipeline differ");
 }
+
+/// The particle that one step reports non-finite, with `threads` workers, after the positions
+/// of particles `bad` of the benchmark packing (warmed up for 20 steps) are made NaN.
+fn reported_non_finite(threads: usize, bad: &[usize]) -> Option<usize> {
+    let loaded = load_pipeline(&common::project("pipelines/bench_dense_10000.ron"), &[]).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut sim = Simulation::new(&loaded).unwrap();
+        sim.begin_phase(0);
+        for _ in 0..20 {
+            sim.step(StepMode::Advance);
+        }
+        let mut bodies = sim.app.world_mut().resource_mut::<SolverBodies>();
+        for &i in bad {
+            bodies.x[i] = sinterdem::math::Vec3::repeat(f64::NAN);
+        }
+        sim.step(StepMode::Advance);
+        sim.app
+            .world()
+            .resource::<sinterdem::step::StepTally>()
+            .non_finite
+    })
+}
+
+#[test]
+fn two_threads_report_the_lowest_non_finite_particle_although_the_ghosts_move_first() {
+    // the second thread updates the first's ghosts (`SplitRows::ghosts`) before the particles
+    // between them: a NaN in a ghost run above a gap, and one in the gap
+    let loaded = load_pipeline(&common::project("pipelines/bench_dense_10000.ron"), &[]).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (row, ghosts) = pool.install(|| {
+        let mut sim = Simulation::new(&loaded).unwrap();
+        sim.begin_phase(0);
+        sim.step(StepMode::Advance);
+        let split = &sim
+            .app
+            .world()
+            .resource::<sinterdem::neighbour::ContactList>()
+            .blocks
+            .split;
+        (split.row, split.ghosts.clone())
+    });
+    assert!(
+        ghosts.len() >= 2,
+        "the split layer and the wrap: {ghosts:?}"
+    );
+    let last = ghosts[ghosts.len() - 1];
+    let (ghost, gap) = (last.0 as usize + 1, ghosts[ghosts.len() - 2].1 as usize + 1);
+    assert!(row < gap && gap < last.0 as usize);
+    // (a NaN position reaches the forces of its contacts, and so their positions too)
+    for bad in [[ghost, gap], [gap, ghost], [first_ghost(&ghosts), gap]] {
+        let one = reported_non_finite(1, &bad);
+        let lowest = bad[0].min(bad[1]);
+        assert!(
+            one.is_some_and(|i| i <= lowest && i + 100 > lowest),
+            "one thread: {one:?} for NaN at {bad:?}"
+        );
+        assert_eq!(reported_non_finite(2, &bad), one, "NaN at {bad:?}");
+    }
+}
+
+fn first_ghost(ghosts: &[(u32, u32)]) -> usize {
+    ghosts[0].0 as usize + 1
+}

@@ -856,16 +856,26 @@ pub struct SplitRows {
     /// The runs `(from, to)` of particles from `row` on that have a cross slot written by the
     /// first task (a pair from a row before `row`), in increasing order.
     pub dependent: Vec<(u32, u32)>,
+    /// The runs `(from, to)` of particles from `row` on that a row before `row` pairs with (the
+    /// first task's ghosts: their positions and velocities, and their cross slots, are what it
+    /// needs of the second task's), in increasing order, at most [`MAX_GHOST_RUNS`] of them.
+    /// The second thread updates them first, so that the first can fetch them while the second
+    /// still updates the rest (`step::integrate_in`).
+    pub ghosts: Vec<(u32, u32)>,
     /// The share of the pairs the first task is to compute.
     pub share: f64,
     /// The two tasks' computing times (s) since the share last moved, and the splits timed.
     timed: [f64; 2],
     splits: u32,
     /// Scratch of [`SplitRows::build`]: which particles from `row` on are dependent.
-    marked: Vec<bool>,
+    marked: Vec<u8>,
     /// Built for the current list (cleared whenever the blocks are indexed again).
     pub built: bool,
 }
+
+/// The most runs of [`SplitRows::ghosts`] (a periodic box cut in two has two faces; the
+/// integration keeps their pieces on the stack).
+pub const MAX_GHOST_RUNS: usize = 4;
 
 impl Default for SplitRows {
     fn default() -> Self {
@@ -875,6 +885,7 @@ impl Default for SplitRows {
             size: 0,
             cross_before: 0,
             dependent: Vec::new(),
+            ghosts: Vec::new(),
             share: 0.5,
             timed: [0.0; 2],
             splits: 0,
@@ -916,7 +927,7 @@ impl SplitRows {
             }
         }
         if self.size < rows {
-            self.mark_dependent(pairs, row_start);
+            self.mark_ghosts_and_dependent(pairs, row_start);
         }
     }
 
@@ -931,44 +942,63 @@ impl SplitRows {
     pub fn clear(&mut self) {
         self.crossing.clear();
         self.dependent.clear();
+        self.ghosts.clear();
         self.row = 0;
         self.cross_before = 0;
         self.built = false;
     }
 
     /// [`SplitRows::dependent`]: the particles from the split on with a cross slot of a row
-    /// before it (j at or past the end of the row's block and at or past the split), in runs;
-    /// runs fewer than a few particles apart are made one (a particle in a run without a slot
-    /// of the first task is only added later than it could be).
-    fn mark_dependent(&mut self, pairs: &[(u32, u32)], row_start: &[u32]) {
-        const GAP: usize = 16;
+    /// before it (j at or past the end of the row's block and at or past the split), and
+    /// [`SplitRows::ghosts`]: those any row before it pairs with, each in runs; runs fewer than
+    /// a few particles apart are made one (a particle in a run without a slot of the first
+    /// task is only added later than it could be; a ghost run's gaps are fetched for nothing).
+    fn mark_ghosts_and_dependent(&mut self, pairs: &[(u32, u32)], row_start: &[u32]) {
+        const GHOST: u8 = 1;
+        const DEPENDENT: u8 = 2;
         let (rows, s) = (row_start.len() - 1, self.row);
         self.marked.clear();
-        self.marked.resize(rows - s, false);
+        self.marked.resize(rows - s, 0);
         for h in 0..s {
             let end = ((h / self.size + 1) * self.size).max(s) as u32;
             let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
             // rows are sorted by j
-            let from = a + pairs[a..b].partition_point(|q| q.1 < end);
+            let ghost = a + pairs[a..b].partition_point(|q| (q.1 as usize) < s);
+            let from = ghost + pairs[ghost..b].partition_point(|q| q.1 < end);
+            for q in &pairs[ghost..from] {
+                self.marked[q.1 as usize - s] |= GHOST;
+            }
             for q in &pairs[from..b] {
-                self.marked[q.1 as usize - s] = true;
+                self.marked[q.1 as usize - s] |= GHOST | DEPENDENT;
             }
         }
-        let mut run: Option<(usize, usize)> = None;
-        for (k, _) in self.marked.iter().enumerate().filter(|m| *m.1) {
-            run = match run {
-                Some((first, last)) if k <= last + GAP => Some((first, k)),
-                Some((first, last)) => {
-                    self.dependent
-                        .push(((s + first) as u32, (s + last + 1) as u32));
-                    Some((k, k))
-                }
-                None => Some((k, k)),
-            };
-        }
-        if let Some((first, last)) = run {
-            self.dependent
-                .push(((s + first) as u32, (s + last + 1) as u32));
+        let runs = |mark: u8, out: &mut Vec<(u32, u32)>| {
+            const GAP: usize = 16;
+            let mut run: Option<(usize, usize)> = None;
+            let marked = self.marked.iter().enumerate().filter(|m| *m.1 & mark != 0);
+            for (k, _) in marked {
+                run = match run {
+                    Some((first, last)) if k <= last + GAP => Some((first, k)),
+                    Some((first, last)) => {
+                        out.push(((s + first) as u32, (s + last + 1) as u32));
+                        Some((k, k))
+                    }
+                    None => Some((k, k)),
+                };
+            }
+            if let Some((first, last)) = run {
+                out.push(((s + first) as u32, (s + last + 1) as u32));
+            }
+        };
+        runs(DEPENDENT, &mut self.dependent);
+        runs(GHOST, &mut self.ghosts);
+        // at most `MAX_GHOST_RUNS`: the closest runs joined
+        while self.ghosts.len() > MAX_GHOST_RUNS {
+            let k = (1..self.ghosts.len())
+                .min_by_key(|&k| self.ghosts[k].0 - self.ghosts[k - 1].1)
+                .expect("more than one run");
+            self.ghosts[k - 1].1 = self.ghosts[k].1;
+            self.ghosts.remove(k);
         }
     }
 
@@ -1097,7 +1127,9 @@ fn scatter_rows(
 /// second waits for nothing); the others run whole, each on the thread whose side it lies.
 /// Then each thread adds its particles' cross slots: the first's were all written by itself
 /// (a pair's j is above its row), the second's partly by the first (`split.dependent`), which
-/// the second adds last, once the first has finished its pairs.
+/// the second adds last, once the first has written those slots: after its blocks before the
+/// split block when its part of that block has no cross pairs (the usual case: far apart cores
+/// then wait 5–8 µs less a step at 10⁴ particles), else after all its pairs.
 fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
     inp: &PairInput<L, S>,
     blocks: &PairBlocks,
@@ -1138,6 +1170,14 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
     // the first task's part of the split block computed; all its pairs done
     let computed = AtomicBool::new(false);
     let finished = AtomicBool::new(false);
+    // the first task's blocks before the split block done: with no cross pairs of the split
+    // block's first part (`cross_before`), every cross slot it writes is written
+    let head_done = AtomicBool::new(false);
+    let dependent_ready = if split.cross_before == 0 {
+        &head_done
+    } else {
+        &finished
+    };
     let cross = run.cross;
     let crossing_pairs = &split.crossing;
     let dependent = &split.dependent;
@@ -1159,6 +1199,7 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
             };
             t = t.merge(block_runs::<L, S, COMMIT>(inp, blocks, n, head, false));
         }
+        head_done.store(true, Ordering::Release);
         // SAFETY: from here on the first part's pair forces are only read
         let own = unsafe { shared_a.slice() };
         f_pa.fill(Vec3::zeros());
@@ -1208,7 +1249,7 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         };
         scatter_rows(pairs, row_start, out_b, p_s, s..hi, s, f_pb, later);
         // the particles whose cross slots this task wrote alone, then, once the first task
-        // has finished, the others
+        // has written its slots, the others
         let mut from = s;
         for &(d0, d1) in dependent {
             let (d0, d1) = (d0 as usize, d1 as usize);
@@ -1218,10 +1259,11 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         }
         // SAFETY: as above
         unsafe { blocks.add_cross_from(cross, from, &mut f_b[from - s..]) };
-        waited += wait(&finished);
+        waited += wait(dependent_ready);
         for &(d0, d1) in dependent {
             let (d0, d1) = (d0 as usize, d1 as usize);
-            // SAFETY: both tasks have written all their slots
+            // SAFETY: both tasks have written all their slots (the first's blocks before the
+            // split block write all of its slots when its part of that block writes none)
             unsafe { blocks.add_cross_from(cross, d0, &mut f_b[d0 - s..d1 - s]) };
         }
         (t, start.elapsed() - waited)
