@@ -982,8 +982,14 @@ impl VerletList {
             vector,
         };
         // the rows in two halves with threads: each half's counting sort below takes its own
-        // pairs, which each scan task sets apart
-        let split = if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
+        // pairs, which each scan task sets apart, and each half is finished by the thread that
+        // placed it; with two threads that own halves of the force loop's rows, at their split
+        // (the last list's: the same particles, the next split near it), so that a thread
+        // writes the pairs it then computes
+        let owned = contacts.blocks.split.row;
+        let split = if crate::workers::owns_halves(n) && (1..n).contains(&owned) {
+            owned
+        } else if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
             n / 2
         } else {
             n
@@ -1037,16 +1043,25 @@ impl VerletList {
         // its pairs in scan order, so the list is the same either way)
         let (scanned, scanned_high) = (&chunk_pairs[..chunks], &chunk_high[..chunks]);
         let mut rows = std::mem::take(&mut contacts.new_row_start);
-        rows.clear();
-        rows.resize(n + 1, 0);
+        // with threads each half of the rows is counted, summed, copied to its cursors and
+        // placed by one thread: the arrays of a half stay in its core's cache from the counting
+        // to the placing (far apart cores pay about 450 ns for each line the other one wrote)
+        reuse(&mut rows, n + 1, 0);
+        rows[0] = 0;
+        let cursor = &mut contacts.new_cursor;
+        reuse(cursor, n, 0);
         {
-            // row i's count at counts[i - first] (rows[i + 1] before the prefix sum)
-            // (every pair of `scanned` has its row among them)
+            // row i's count at counts[i - first], then the sums of the counts up to each row
+            // of the half (every pair of `scanned` has its row among them)
             let count = |first: usize, counts: &mut [u32], scanned: &[Vec<(u32, u32)>]| {
+                counts.fill(0);
                 for out in scanned {
                     for &(a, b) in out {
                         counts[a.min(b) as usize - first] += 1;
                     }
+                }
+                for k in 1..counts.len() {
+                    counts[k] += counts[k - 1];
                 }
             };
             let (low, high) = rows[1..].split_at_mut(split);
@@ -1059,14 +1074,11 @@ impl VerletList {
                 count(0, low, scanned);
             }
         }
-        for p in 0..n {
-            rows[p + 1] += rows[p];
-        }
-        let cursor = &mut contacts.new_cursor;
-        cursor.clear();
-        cursor.extend_from_slice(&rows[..n]);
+        // the first half's pairs; the second half's rows start there
+        let at = rows[split];
+        let total = at as usize + if split < n { rows[n] as usize } else { 0 };
         // every entry is written below (and in `finish`): only new room is initialised
-        reuse(&mut contacts.new_pairs, rows[n] as usize, (0, 0));
+        reuse(&mut contacts.new_pairs, total, (0, 0));
         {
             // rows first..first + cursor.len(), whose pairs start at `at` in the list, into `to`
             let place = |first: usize,
@@ -1084,14 +1096,27 @@ impl VerletList {
                 }
             };
             let (c_low, c_high) = cursor.split_at_mut(split);
-            let at = rows[split];
             let (p_low, p_high) = contacts.new_pairs.split_at_mut(at as usize);
+            let (r_low, r_high) = rows.split_at_mut(split + 1);
+            let r_low = &*r_low;
             if split < n {
                 rayon::join(
-                    || place(0, c_low, 0, p_low, scanned),
-                    || place(split, c_high, at, p_high, scanned_high),
+                    || {
+                        c_low.copy_from_slice(&r_low[..split]);
+                        place(0, c_low, 0, p_low, scanned)
+                    },
+                    || {
+                        // the second half's sums from the first half's total
+                        for r in r_high.iter_mut() {
+                            *r += at;
+                        }
+                        c_high[0] = at;
+                        c_high[1..].copy_from_slice(&r_high[..n - split - 1]);
+                        place(split, c_high, at, p_high, scanned_high)
+                    },
                 );
             } else {
+                c_low.copy_from_slice(&r_low[..split]);
                 place(0, c_low, 0, p_low, scanned);
             }
         }
@@ -1154,7 +1179,28 @@ impl VerletList {
             state: &mut contacts.new_state,
             sqrt_reduced_mass: &mut contacts.sqrt_reduced_mass,
         };
-        row_chunks(&rows, 0..n, part, crate::workers::threads() > 1, &finish);
+        if split < n && crate::workers::threads() == 2 {
+            // each half by the thread that placed it (rayon's first task on this thread)
+            let at = (rows[split] - rows[0]) as usize;
+            let (pa, pb) = part.pairs.split_at_mut(at);
+            let (sa, sb) = part.state.split_at_mut(at);
+            let (ra, rb) = part.sqrt_reduced_mass.split_at_mut(at);
+            let (a, b) = (
+                RowPart {
+                    pairs: pa,
+                    state: sa,
+                    sqrt_reduced_mass: ra,
+                },
+                RowPart {
+                    pairs: pb,
+                    state: sb,
+                    sqrt_reduced_mass: rb,
+                },
+            );
+            rayon::join(|| finish(0..split, a), || finish(split..n, b));
+        } else {
+            row_chunks(&rows, 0..n, part, crate::workers::threads() > 1, &finish);
+        }
         contacts.new_row_start = std::mem::replace(&mut contacts.row_start, rows);
         std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
         std::mem::swap(&mut contacts.state, &mut contacts.new_state);
