@@ -925,10 +925,38 @@ impl VerletList {
             // a negative float casts to 0, so the clamp covers both ends
             ((y * scale[k]) as usize).min(dims[k] - 1)
         };
+        // the rows in two halves with threads: each half's counting sort below takes its own
+        // pairs, which each scan task sets apart, and each half is finished by the thread that
+        // placed it; with two threads that own halves of the force loop's rows, at their split
+        // (the last list's: the same particles, the next split near it), so that a thread
+        // writes the pairs it then computes
+        let owned = contacts.blocks.split.row;
+        let split = if crate::workers::owns_halves(n) && (1..n).contains(&owned) {
+            owned
+        } else if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
+            n / 2
+        } else {
+            n
+        };
+        // cells scanned in chunks of about REBUILD_CHUNK particles, in parallel tasks joined in
+        // order: the list is the same for any number of threads
+        let cells_per_chunk = (ncell * REBUILD_CHUNK).div_ceil(n).max(1);
+        let chunks = ncell.div_ceil(cells_per_chunk);
+        // with two threads, each pass up to the scan in two halves at `split` too, the first
+        // on this thread (rayon's first task): the cells follow the particles' numbering, so
+        // each thread reads mostly the particles it updates and the cells it then scans
+        let halves = split < n && crate::workers::threads() == 2 && chunks > 1;
         let parallel = crate::workers::threads() > 1 && n >= PARALLEL_FROM;
         let cell_id =
             |p: &Vec3| ((coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2)) as u32;
-        if parallel {
+        if halves {
+            reuse(&mut self.cell_of, n, 0);
+            let (a, b) = self.cell_of.split_at_mut(split);
+            let ids = |c: &mut [u32], x: &[Vec3]| {
+                c.iter_mut().zip(x).for_each(|(c, p)| *c = cell_id(p));
+            };
+            rayon::join(|| ids(a, &x[..split]), || ids(b, &x[split..]));
+        } else if parallel {
             use rayon::prelude::*;
             x.par_iter()
                 .map(cell_id)
@@ -957,10 +985,42 @@ impl VerletList {
         // coordinates and radii in cell order: the scan reads each neighbour cell
         // contiguously, and the vector scan four candidates with one load per quantity
         let items = &self.cell_items[..n];
-        for (k, v) in self.cell_x.iter_mut().enumerate() {
-            in_cell_order(v, items, parallel, |j| grid_axes(x[j])[k]);
+        // the scan's halves: chunks before `first_high` on this thread
+        let first_high = if halves {
+            (self.cell_of[split] as usize / cells_per_chunk).clamp(1, chunks - 1)
+        } else {
+            chunks
+        };
+        if halves {
+            // the four arrays in one pass a half, each half the items of its scan's cells
+            let at = self.cell_start[first_high * cells_per_chunk] as usize;
+            let [cx, cy, cz] = &mut self.cell_x;
+            let cr = &mut self.cell_r;
+            for v in [&mut *cx, &mut *cy, &mut *cz, &mut *cr] {
+                reuse(v, n + SCAN_PAD, 0.0);
+                v[n..].fill(0.0);
+            }
+            let fill =
+                |items: &[u32], cx: &mut [f64], cy: &mut [f64], cz: &mut [f64], cr: &mut [f64]| {
+                    for (k, &j) in items.iter().enumerate() {
+                        let (p, j) = (grid_axes(x[j as usize]), j as usize);
+                        (cx[k], cy[k], cz[k], cr[k]) = (p[0], p[1], p[2], r[j]);
+                    }
+                };
+            let (xa, xb) = cx.split_at_mut(at);
+            let (ya, yb) = cy.split_at_mut(at);
+            let (za, zb) = cz.split_at_mut(at);
+            let (ra, rb) = cr.split_at_mut(at);
+            rayon::join(
+                || fill(&items[..at], xa, ya, za, ra),
+                || fill(&items[at..], xb, yb, zb, rb),
+            );
+        } else {
+            for (k, v) in self.cell_x.iter_mut().enumerate() {
+                in_cell_order(v, items, parallel, |j| grid_axes(x[j])[k]);
+            }
+            in_cell_order(&mut self.cell_r, items, parallel, |j| r[j]);
         }
-        in_cell_order(&mut self.cell_r, items, parallel, |j| r[j]);
         let shifts = periodic.is_none() || dims.iter().all(|&d| d >= 3);
         #[cfg(target_arch = "x86_64")]
         let vector = shifts
@@ -981,23 +1041,6 @@ impl VerletList {
             skin: self.skin,
             vector,
         };
-        // the rows in two halves with threads: each half's counting sort below takes its own
-        // pairs, which each scan task sets apart, and each half is finished by the thread that
-        // placed it; with two threads that own halves of the force loop's rows, at their split
-        // (the last list's: the same particles, the next split near it), so that a thread
-        // writes the pairs it then computes
-        let owned = contacts.blocks.split.row;
-        let split = if crate::workers::owns_halves(n) && (1..n).contains(&owned) {
-            owned
-        } else if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
-            n / 2
-        } else {
-            n
-        };
-        // cells scanned in chunks of about REBUILD_CHUNK particles, in parallel tasks joined in
-        // order: the list is the same for any number of threads
-        let cells_per_chunk = (ncell * REBUILD_CHUNK).div_ceil(n).max(1);
-        let chunks = ncell.div_ceil(cells_per_chunk);
         let mut chunk_pairs = std::mem::take(&mut self.chunk_pairs);
         let mut chunk_high = std::mem::take(&mut self.chunk_high);
         chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
@@ -1022,7 +1065,16 @@ impl VerletList {
                 });
             }
         };
-        if crate::workers::threads() > 1 && chunks > 1 {
+        if halves {
+            let (pa, pb) = chunk_pairs[..chunks].split_at_mut(first_high);
+            let (ha, hb) = chunk_high[..chunks].split_at_mut(first_high);
+            let run = |from: usize, pairs: &mut [Vec<(u32, u32)>], high: &mut [Vec<(u32, u32)>]| {
+                for (c, (out, high)) in pairs.iter_mut().zip(high).enumerate() {
+                    scan(from + c, out, high);
+                }
+            };
+            rayon::join(|| run(0, pa, ha), || run(first_high, pb, hb));
+        } else if crate::workers::threads() > 1 && chunks > 1 {
             use rayon::prelude::*;
             chunk_pairs[..chunks]
                 .par_iter_mut()
