@@ -882,9 +882,8 @@ impl VerletList {
         self.dirty = false;
         self.contraction = 1.0;
         self.moved = Some(0.0);
-        self.reference.clear();
-        self.reference.extend_from_slice(x);
         if n == 0 {
+            self.reference.clear();
             contacts.pairs.clear();
             contacts.state.clear();
             contacts.force.clear();
@@ -949,6 +948,19 @@ impl VerletList {
         let parallel = crate::workers::threads() > 1 && n >= PARALLEL_FROM;
         let cell_id =
             |p: &Vec3| ((coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2)) as u32;
+        // the positions the next displacement checks measure from (read in the integration by
+        // the thread that updates the particle)
+        if halves {
+            reuse(&mut self.reference, n, Vec3::zeros());
+            let (a, b) = self.reference.split_at_mut(split);
+            rayon::join(
+                || a.copy_from_slice(&x[..split]),
+                || b.copy_from_slice(&x[split..]),
+            );
+        } else {
+            self.reference.clear();
+            self.reference.extend_from_slice(x);
+        }
         if halves {
             reuse(&mut self.cell_of, n, 0);
             let (a, b) = self.cell_of.split_at_mut(split);
@@ -1260,8 +1272,17 @@ impl VerletList {
             // the last list's states: the next list without the history allocates its own
             contacts.new_state = Vec::new();
         }
-        contacts.force.clear();
-        contacts.force.resize(contacts.pairs.len(), 0.0);
+        // the pairs' forces zeroed, each half by the thread that computes it
+        if halves {
+            reuse(&mut contacts.force, contacts.pairs.len(), 0.0);
+            let (a, b) = contacts
+                .force
+                .split_at_mut(contacts.row_start[split] as usize);
+            rayon::join(|| a.fill(0.0), || b.fill(0.0));
+        } else {
+            contacts.force.clear();
+            contacts.force.resize(contacts.pairs.len(), 0.0);
+        }
         // the blocks are indexed by the force loop when it needs them
         contacts.blocks.built_for = None;
         contacts.built_for = n;
