@@ -450,23 +450,8 @@ fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_its_first_ro
         .collect();
     assert!(!slotted.is_empty());
     let runs = &split.dependent;
-    assert!(
-        runs.windows(2).all(|w| w[0].1 < w[1].0) && runs.iter().all(|r| r.0 < r.1),
-        "runs in order, apart: {runs:?}"
-    );
     assert!(runs[0].0 >= row as u32, "runs from the split on");
-    for &j in &slotted {
-        assert!(
-            runs.iter().any(|r| (r.0..r.1).contains(&j)),
-            "particle {j} in a run"
-        );
-    }
-    for r in runs {
-        assert!(
-            slotted.contains(&r.0) && slotted.contains(&(r.1 - 1)),
-            "run {r:?} begins and ends with a slotted particle"
-        );
-    }
+    assert_runs_cover(runs, &slotted, "slotted particle");
     // the first task's ghosts: every particle from the split on that a row before it pairs
     // with, in at most `MAX_GHOST_RUNS` runs that begin and end with one
     let ghosts: std::collections::BTreeSet<u32> = pairs
@@ -476,22 +461,29 @@ fn a_split_inside_a_block_crosses_within_it_and_lists_the_particles_its_first_ro
         .collect();
     assert!(ghosts.is_superset(&slotted) && ghosts.len() > slotted.len());
     let runs = &split.ghosts;
+    assert!(runs.len() <= sinterdem::forces::MAX_GHOST_RUNS, "{runs:?}");
+    assert_runs_cover(runs, &ghosts, "ghost");
+}
+
+/// `runs` are in increasing order, apart, not empty, hold every particle of `set`, and each
+/// begins and ends with one of them (a `what`).
+fn assert_runs_cover(runs: &[(u32, u32)], set: &std::collections::BTreeSet<u32>, what: &str) {
     assert!(
         !runs.is_empty()
-            && runs.len() <= sinterdem::forces::MAX_GHOST_RUNS
-            && runs.windows(2).all(|w| w[0].1 < w[1].0),
-        "at most four runs, in order, apart: {runs:?}"
+            && runs.windows(2).all(|w| w[0].1 < w[1].0)
+            && runs.iter().all(|r| r.0 < r.1),
+        "runs in order, apart: {runs:?}"
     );
-    for &j in &ghosts {
+    for &j in set {
         assert!(
             runs.iter().any(|r| (r.0..r.1).contains(&j)),
-            "ghost {j} in a run"
+            "{what} {j} in a run"
         );
     }
     for r in runs {
         assert!(
-            ghosts.contains(&r.0) && ghosts.contains(&(r.1 - 1)),
-            "run {r:?} begins and ends with a ghost"
+            set.contains(&r.0) && set.contains(&(r.1 - 1)),
+            "run {r:?} begins and ends with a {what}"
         );
     }
 }

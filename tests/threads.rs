@@ -13,11 +13,15 @@ fn state_after(threads: usize, steps: usize) -> Vec<u64> {
     state_of("pipelines/bench_dense_10000.ron", threads, steps)
 }
 
-/// Positions, velocities and forces of `pipeline`'s first phase after `steps` steps and an
-/// evaluation, as bits.
-fn state_of(pipeline: &str, threads: usize, steps: usize) -> Vec<u64> {
-    let path = common::project(pipeline);
-    let loaded = load_pipeline(&path, &[]).unwrap();
+/// `f` of a simulation of `pipeline` in its first phase, after `steps` advancing steps, on a
+/// pool of `threads` workers.
+fn after_steps<T: Send>(
+    pipeline: &str,
+    threads: usize,
+    steps: usize,
+    f: impl FnOnce(&mut Simulation) -> T + Send,
+) -> T {
+    let loaded = load_pipeline(&common::project(pipeline), &[]).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -28,6 +32,14 @@ fn state_of(pipeline: &str, threads: usize, steps: usize) -> Vec<u64> {
         for _ in 0..steps {
             sim.step(StepMode::Advance);
         }
+        f(&mut sim)
+    })
+}
+
+/// Positions, velocities and forces of `pipeline`'s first phase after `steps` steps and an
+/// evaluation, as bits.
+fn state_of(pipeline: &str, threads: usize, steps: usize) -> Vec<u64> {
+    after_steps(pipeline, threads, steps, |sim| {
         sim.step(StepMode::Evaluate);
         let b = sim.app.world().resource::<SolverBodies>();
         b.x.iter()
@@ -117,17 +129,7 @@ fn one_and_two_threads_and_two_runs_give_identical_recordings() {
 /// The particle that one step reports non-finite, with `threads` workers, after the positions
 /// of particles `bad` of the benchmark packing (warmed up for 20 steps) are made NaN.
 fn reported_non_finite(threads: usize, bad: &[usize]) -> Option<usize> {
-    let loaded = load_pipeline(&common::project("pipelines/bench_dense_10000.ron"), &[]).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let mut sim = Simulation::new(&loaded).unwrap();
-        sim.begin_phase(0);
-        for _ in 0..20 {
-            sim.step(StepMode::Advance);
-        }
+    after_steps("pipelines/bench_dense_10000.ron", threads, 20, |sim| {
         let mut bodies = sim.app.world_mut().resource_mut::<SolverBodies>();
         for &i in bad {
             bodies.x[i] = sinterdem::math::Vec3::repeat(f64::NAN);
@@ -144,15 +146,7 @@ fn reported_non_finite(threads: usize, bad: &[usize]) -> Option<usize> {
 fn two_threads_report_the_lowest_non_finite_particle_although_the_ghosts_move_first() {
     // the second thread updates the first's ghosts (`SplitRows::ghosts`) before the particles
     // between them: a NaN in a ghost run above a gap, and one in the gap
-    let loaded = load_pipeline(&common::project("pipelines/bench_dense_10000.ron"), &[]).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
-    let (row, ghosts) = pool.install(|| {
-        let mut sim = Simulation::new(&loaded).unwrap();
-        sim.begin_phase(0);
-        sim.step(StepMode::Advance);
+    let (row, ghosts) = after_steps("pipelines/bench_dense_10000.ron", 2, 1, |sim| {
         let split = &sim
             .app
             .world()
