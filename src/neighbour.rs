@@ -713,6 +713,26 @@ struct RowPart<'a> {
     sqrt_reduced_mass: &'a mut [f64],
 }
 
+impl<'a> RowPart<'a> {
+    /// The pairs before `at` and those from it on.
+    fn split_at(self, at: usize) -> (RowPart<'a>, RowPart<'a>) {
+        let (pa, pb) = self.pairs.split_at_mut(at);
+        let (sa, sb) = self.state.split_at_mut(at);
+        let (ra, rb) = self.sqrt_reduced_mass.split_at_mut(at);
+        let a = RowPart {
+            pairs: pa,
+            state: sa,
+            sqrt_reduced_mass: ra,
+        };
+        let b = RowPart {
+            pairs: pb,
+            state: sb,
+            sqrt_reduced_mass: rb,
+        };
+        (a, b)
+    }
+}
+
 /// Call `work` on chunks of about [`REBUILD_CHUNK`] rows of `range` with their pairs, halving
 /// into `rayon::join` tasks while `parallel` (the rows are independent, so the result does not
 /// depend on the chunks).
@@ -727,20 +747,7 @@ fn row_chunks(
         return work(range, part);
     }
     let mid = range.start + range.len() / 2;
-    let at = (rows[mid] - rows[range.start]) as usize;
-    let (pa, pb) = part.pairs.split_at_mut(at);
-    let (sa, sb) = part.state.split_at_mut(at);
-    let (ra, rb) = part.sqrt_reduced_mass.split_at_mut(at);
-    let a = RowPart {
-        pairs: pa,
-        state: sa,
-        sqrt_reduced_mass: ra,
-    };
-    let b = RowPart {
-        pairs: pb,
-        state: sb,
-        sqrt_reduced_mass: rb,
-    };
+    let (a, b) = part.split_at((rows[mid] - rows[range.start]) as usize);
     rayon::join(
         || row_chunks(rows, range.start..mid, a, true, work),
         || row_chunks(rows, mid..range.end, b, true, work),
@@ -949,33 +956,29 @@ impl VerletList {
         let cell_id =
             |p: &Vec3| ((coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2)) as u32;
         // the positions the next displacement checks measure from (read in the integration by
-        // the thread that updates the particle)
+        // the thread that updates the particle), and the particles' cells
         if halves {
             reuse(&mut self.reference, n, Vec3::zeros());
-            let (a, b) = self.reference.split_at_mut(split);
-            rayon::join(
-                || a.copy_from_slice(&x[..split]),
-                || b.copy_from_slice(&x[split..]),
-            );
+            reuse(&mut self.cell_of, n, 0);
+            let (ra, rb) = self.reference.split_at_mut(split);
+            let (ca, cb) = self.cell_of.split_at_mut(split);
+            let half = |reference: &mut [Vec3], cells: &mut [u32], x: &[Vec3]| {
+                reference.copy_from_slice(x);
+                cells.iter_mut().zip(x).for_each(|(c, p)| *c = cell_id(p));
+            };
+            rayon::join(|| half(ra, ca, &x[..split]), || half(rb, cb, &x[split..]));
         } else {
             self.reference.clear();
             self.reference.extend_from_slice(x);
-        }
-        if halves {
-            reuse(&mut self.cell_of, n, 0);
-            let (a, b) = self.cell_of.split_at_mut(split);
-            let ids = |c: &mut [u32], x: &[Vec3]| {
-                c.iter_mut().zip(x).for_each(|(c, p)| *c = cell_id(p));
-            };
-            rayon::join(|| ids(a, &x[..split]), || ids(b, &x[split..]));
-        } else if parallel {
-            use rayon::prelude::*;
-            x.par_iter()
-                .map(cell_id)
-                .collect_into_vec(&mut self.cell_of);
-        } else {
-            self.cell_of.clear();
-            self.cell_of.extend(x.iter().map(cell_id));
+            if parallel {
+                use rayon::prelude::*;
+                x.par_iter()
+                    .map(cell_id)
+                    .collect_into_vec(&mut self.cell_of);
+            } else {
+                self.cell_of.clear();
+                self.cell_of.extend(x.iter().map(cell_id));
+            }
         }
         self.cell_start.clear();
         self.cell_start.resize(ncell + 1, 0);
@@ -1245,22 +1248,7 @@ impl VerletList {
         };
         if split < n && crate::workers::threads() == 2 {
             // each half by the thread that placed it (rayon's first task on this thread)
-            let at = (rows[split] - rows[0]) as usize;
-            let (pa, pb) = part.pairs.split_at_mut(at);
-            let (sa, sb) = part.state.split_at_mut(at);
-            let (ra, rb) = part.sqrt_reduced_mass.split_at_mut(at);
-            let (a, b) = (
-                RowPart {
-                    pairs: pa,
-                    state: sa,
-                    sqrt_reduced_mass: ra,
-                },
-                RowPart {
-                    pairs: pb,
-                    state: sb,
-                    sqrt_reduced_mass: rb,
-                },
-            );
+            let (a, b) = part.split_at(rows[split] as usize);
             rayon::join(|| finish(0..split, a), || finish(split..n, b));
         } else {
             row_chunks(&rows, 0..n, part, crate::workers::threads() > 1, &finish);

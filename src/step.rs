@@ -571,49 +571,49 @@ fn integrate_in<S: Space>(
     } else {
         std::mem::take(&mut blocks.cross_force)
     };
-    let blocks_ = &*blocks;
+    let index = &*blocks;
     let SolverBodies { x, v, f, m, .. } = bodies;
     let measured = reference.len() == x.len();
     // particles first..first + x.len(): the first non-finite one and the largest displacement
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
-        blocks_.add_pending(first, f);
+        index.add_pending(first, f);
         let reference = measured.then(|| &reference[first..first + x.len()]);
         let run = crate::integrate::Run::new(x, v, f, m, reference);
         let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
-    let (bad, moved) =
-        if crate::workers::owns_halves(x.len()) && blocks_.split.falls_inside(x.len()) {
-            // each thread the particles whose forces it summed (`forces::owned_halves`)
-            let halves = Piece {
-                first: 0,
-                x,
-                v,
-                f,
-                m,
-            };
-            update_owned_halves(&run, halves, &blocks_.split, &blocks_.col_start, &mut slots)
-        } else if crate::workers::shares_one_block(x.len()) {
-            use rayon::prelude::*;
-            // in the force loop's blocks, so that a thread updates the particles it summed; a
-            // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
-            let n = x.len();
-            let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
-                n.div_ceil(2)
-            } else {
-                crate::neighbour::PairBlocks::size_for(n)
-            };
-            x.par_chunks_mut(size)
-                .zip(v.par_chunks_mut(size))
-                .zip(f.par_chunks_mut(size))
-                .zip(m.par_chunks(size))
-                .enumerate()
-                .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
-                // rayon keeps the chunks' order in a reduction: the first non-finite one wins
-                .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
-        } else {
-            run(0, x, v, f, m)
+    let (bad, moved) = if crate::workers::owns_halves(x.len()) && index.split.falls_inside(x.len())
+    {
+        // each thread the particles whose forces it summed (`forces::owned_halves`)
+        let halves = Piece {
+            first: 0,
+            x,
+            v,
+            f,
+            m,
         };
+        update_owned_halves(&run, halves, &index.split, &index.col_start, &mut slots)
+    } else if crate::workers::shares_one_block(x.len()) {
+        use rayon::prelude::*;
+        // in the force loop's blocks, so that a thread updates the particles it summed; a
+        // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
+        let n = x.len();
+        let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
+            n.div_ceil(2)
+        } else {
+            crate::neighbour::PairBlocks::size_for(n)
+        };
+        x.par_chunks_mut(size)
+            .zip(v.par_chunks_mut(size))
+            .zip(f.par_chunks_mut(size))
+            .zip(m.par_chunks(size))
+            .enumerate()
+            .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
+            // rayon keeps the chunks' order in a reduction: the first non-finite one wins
+            .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
+    } else {
+        run(0, x, v, f, m)
+    };
     if !blocks.pending {
         blocks.cross_force = slots;
     }
@@ -716,18 +716,7 @@ where
     let first = || {
         let updated = run(own.first, own.x, own.v, own.f, own.m);
         if started.load(Ordering::Acquire) {
-            let mut spins = 0u32;
-            let ghosts: &Ghosts = loop {
-                if let Some(g) = handed.get() {
-                    break g;
-                }
-                if spins < 4096 {
-                    spins += 1;
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
-            };
+            let ghosts: &Ghosts = crate::workers::wait_until(|| handed.get());
             // one read a cache line (two particles are 48 bytes)
             let mut sum = 0.0;
             for (x, v) in ghosts {

@@ -58,6 +58,24 @@ impl Drop for ThreadLimit {
     }
 }
 
+/// Wait until `ready` gives a value that another task of the same join provides: spin briefly
+/// (it is usually done), then yield, since with more threads than cores the other task's thread
+/// may be waiting for this one's core.
+pub(crate) fn wait_until<T>(mut ready: impl FnMut() -> Option<T>) -> T {
+    let mut spins = 0u32;
+    loop {
+        if let Some(value) = ready() {
+            return value;
+        }
+        if spins < 4096 {
+            spins += 1;
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
 /// While alive, rayon's other workers poll for work instead of sleeping (only with more than
 /// one thread; a single thread has nothing to keep awake).
 #[derive(Debug)]

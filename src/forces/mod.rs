@@ -818,19 +818,13 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     ta.merge(tb)
 }
 
-/// Wait until the other task sets `flag` (an acquire load, which sees what it wrote before):
-/// spin briefly (it is usually done), then yield, since with more threads than cores the other
-/// task's thread may be waiting for this one's core.
+/// Wait until the other task sets `flag` (an acquire load, which sees what it wrote before;
+/// [`crate::workers::wait_until`]).
 fn wait_for(flag: &std::sync::atomic::AtomicBool) {
-    let mut spins = 0u32;
-    while !flag.load(std::sync::atomic::Ordering::Acquire) {
-        if spins < 4096 {
-            spins += 1;
-            std::hint::spin_loop();
-        } else {
-            std::thread::yield_now();
-        }
-    }
+    crate::workers::wait_until(|| {
+        flag.load(std::sync::atomic::Ordering::Acquire)
+            .then_some(())
+    });
 }
 
 /// Where two threads split the force loop's rows — [`split_block`] a single block,
@@ -860,7 +854,7 @@ pub struct SplitRows {
     /// first task's ghosts: their positions and velocities, and their cross slots, are what it
     /// needs of the second task's), in increasing order, at most [`MAX_GHOST_RUNS`] of them.
     /// The second thread updates them first, so that the first can fetch them while the second
-    /// still updates the rest (`step::integrate_in`).
+    /// still updates the rest (`step::update_owned_halves`).
     pub ghosts: Vec<(u32, u32)>,
     /// The share of the pairs the first task is to compute.
     pub share: f64,
