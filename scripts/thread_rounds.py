@@ -6,7 +6,7 @@ processes, the same steps) for a while; the two-thread run prints the core-to-co
 timed (`bench::core_round_trip`). Prints every round, then the speed-ups grouped by round trip:
 on this project's VMs the host keeps the two virtual cores near each other (about 100 ns) or far
 apart (400-500 ns) for minutes at a time, and that decides whether two threads give 1.9x or
-about 1.67x (1.5x before session 22). Far apart each core keeps its full speed; the data the two
+about 1.66x (1.5x before session 22). Far apart each core keeps its full speed; the data the two
 threads pass each other costs more (docs/performance.md, Threads, sessions 19, 21 and 22).
 
     python3 scripts/thread_rounds.py [--minutes 10] [--n 10000] [--steps 1600]
