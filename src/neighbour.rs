@@ -948,10 +948,12 @@ impl VerletList {
         // order: the list is the same for any number of threads
         let cells_per_chunk = (ncell * REBUILD_CHUNK).div_ceil(n).max(1);
         let chunks = ncell.div_ceil(cells_per_chunk);
-        // with two threads, each pass up to the scan in two halves at `split` too, the first
-        // on this thread (rayon's first task): the cells follow the particles' numbering, so
-        // each thread reads mostly the particles it updates and the cells it then scans
-        let halves = split < n && crate::workers::threads() == 2 && chunks > 1;
+        // with two threads the passes after the scan in two halves at `split`, the first on
+        // this thread (rayon's first task), and with several chunks of cells those up to the
+        // scan too: the cells follow the particles' numbering, so each thread reads mostly the
+        // particles it updates and the cells it then scans
+        let two_halves = split < n && crate::workers::threads() == 2;
+        let halves = two_halves && chunks > 1;
         let parallel = crate::workers::threads() > 1 && n >= PARALLEL_FROM;
         let cell_id =
             |p: &Vec3| ((coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2)) as u32;
@@ -1246,7 +1248,7 @@ impl VerletList {
             state: &mut contacts.new_state,
             sqrt_reduced_mass: &mut contacts.sqrt_reduced_mass,
         };
-        if split < n && crate::workers::threads() == 2 {
+        if two_halves {
             // each half by the thread that placed it (rayon's first task on this thread)
             let (a, b) = part.split_at(rows[split] as usize);
             rayon::join(|| finish(0..split, a), || finish(split..n, b));
@@ -1261,7 +1263,7 @@ impl VerletList {
             contacts.new_state = Vec::new();
         }
         // the pairs' forces zeroed, each half by the thread that computes it
-        if halves {
+        if two_halves {
             reuse(&mut contacts.force, contacts.pairs.len(), 0.0);
             let (a, b) = contacts
                 .force

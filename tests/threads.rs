@@ -127,18 +127,34 @@ fn one_and_two_threads_and_two_runs_give_identical_recordings() {
 }
 
 /// The particle that one step reports non-finite, with `threads` workers, after the positions
-/// of particles `bad` of the benchmark packing (warmed up for 20 steps) are made NaN.
-fn reported_non_finite(threads: usize, bad: &[usize]) -> Option<usize> {
+/// of particles `bad` of the benchmark packing (warmed up for 20 steps) are made NaN; and the
+/// lowest of `bad` and of their candidate partners (a NaN position reaches only the forces of
+/// its pairs, and so those partners' positions).
+fn reported_non_finite(threads: usize, bad: &[usize]) -> (Option<usize>, usize) {
     after_steps("pipelines/bench_dense_10000.ron", threads, 20, |sim| {
+        let pairs = &sim
+            .app
+            .world()
+            .resource::<sinterdem::neighbour::ContactList>()
+            .pairs;
+        let reached = pairs
+            .iter()
+            .filter(|&&(i, j)| bad.contains(&(i as usize)) || bad.contains(&(j as usize)))
+            .map(|&(i, _)| i as usize)
+            .chain(bad.iter().copied())
+            .min()
+            .unwrap();
         let mut bodies = sim.app.world_mut().resource_mut::<SolverBodies>();
         for &i in bad {
             bodies.x[i] = sinterdem::math::Vec3::repeat(f64::NAN);
         }
         sim.step(StepMode::Advance);
-        sim.app
+        let reported = sim
+            .app
             .world()
             .resource::<sinterdem::step::StepTally>()
-            .non_finite
+            .non_finite;
+        (reported, reached)
     })
 }
 
@@ -162,18 +178,14 @@ fn two_threads_report_the_lowest_non_finite_particle_although_the_ghosts_move_fi
     let last = ghosts[ghosts.len() - 1];
     let (ghost, gap) = (last.0 as usize + 1, ghosts[ghosts.len() - 2].1 as usize + 1);
     assert!(row < gap && gap < last.0 as usize);
-    // (a NaN position reaches the forces of its contacts, and so their positions too)
-    for bad in [[ghost, gap], [gap, ghost], [first_ghost(&ghosts), gap]] {
-        let one = reported_non_finite(1, &bad);
+    let first_ghost = ghosts[0].0 as usize + 1;
+    for bad in [[ghost, gap], [gap, ghost], [first_ghost, gap]] {
+        let (one, reached) = reported_non_finite(1, &bad);
         let lowest = bad[0].min(bad[1]);
         assert!(
-            one.is_some_and(|i| i <= lowest && i + 100 > lowest),
-            "one thread: {one:?} for NaN at {bad:?}"
+            one.is_some_and(|i| reached <= i && i <= lowest),
+            "one thread: {one:?} for NaN at {bad:?} (their pairs reach down to {reached})"
         );
-        assert_eq!(reported_non_finite(2, &bad), one, "NaN at {bad:?}");
+        assert_eq!(reported_non_finite(2, &bad).0, one, "NaN at {bad:?}");
     }
-}
-
-fn first_ghost(ghosts: &[(u32, u32)]) -> usize {
-    ghosts[0].0 as usize + 1
 }
