@@ -765,13 +765,21 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
         len: out_a.len(),
     };
     let computed = AtomicBool::new(false);
-    let crossing_pairs = &split.crossing;
+    let (crossing_pairs, crossing_to, targets) =
+        (&split.crossing, &split.crossing_to, &split.targets);
+    let mut sums = std::mem::take(&mut split.sums);
+    let shared_sums = SharedForces {
+        ptr: sums.as_mut_ptr(),
+        len: sums.len(),
+    };
     let start = std::time::Instant::now();
     let ((ta, time_a), (tb, time_b)) = rayon::join(
         || {
-            // SAFETY: the only writer of the first task's pair forces, before `computed`
-            let own = unsafe { shared_a.slice_mut() };
+            // SAFETY: the only writer of the first task's pair forces and of the sums, before
+            // `computed`
+            let (own, sums) = unsafe { (shared_a.slice_mut(), shared_sums.slice_mut()) };
             let t = block_pass::<L, S, _, COMMIT>(inp, a, PairForces { out: &mut *own });
+            SplitRows::sum_crossing(crossing_pairs, crossing_to, own, 0, sums);
             computed.store(true, Ordering::Release);
             let time = start.elapsed();
             // SAFETY: from here on the pair forces are only read, here and by the second task
@@ -793,13 +801,12 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
             let t = block_pass::<L, S, _, COMMIT>(inp, b, PairForces { out: &mut *out_b });
             let time = start.elapsed();
             wait_for(&computed);
-            // SAFETY: the first task wrote its pair forces before setting `computed` (the
-            // acquire above sees them) and only reads them now
-            let crossing = unsafe { shared_a.slice() };
+            // SAFETY: the first task wrote the sums before setting `computed` (the acquire
+            // above sees them) and no longer touches them
+            let sums = unsafe { shared_sums.slice() };
             f_b.fill(Vec3::zeros());
-            for &p in crossing_pairs {
-                let p = p as usize;
-                f_b[pairs[p].1 as usize - split_row] += crossing[p];
+            for (&j, &sum) in targets.iter().zip(sums) {
+                f_b[j as usize - split_row] += sum;
             }
             scatter_rows(
                 pairs,
@@ -814,6 +821,7 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
             (t, time)
         },
     );
+    split.sums = sums;
     split.timed(time_a, time_b, pairs, row_start);
     ta.merge(tb)
 }
@@ -841,6 +849,14 @@ pub struct SplitRows {
     pub row: usize,
     /// The crossing pairs, by index, in pair order.
     pub crossing: Vec<u32>,
+    /// The particles the crossing pairs reach, each once, in increasing order.
+    pub targets: Vec<u32>,
+    /// Each crossing pair's particle, as its index in `targets`.
+    pub crossing_to: Vec<u32>,
+    /// The sum of each target's crossing forces in pair order (scratch of the force loop):
+    /// the first task adds them up, the second reads one force a target instead of one a
+    /// pair (see [`SplitRows::sum_crossing`]).
+    sums: Vec<Vec3>,
     /// Rows per block (the split falls in block `row / size`; its crossing pairs have j below
     /// the block's end).
     pub size: usize,
@@ -863,6 +879,8 @@ pub struct SplitRows {
     splits: u32,
     /// Scratch of [`SplitRows::build`]: which particles from `row` on are dependent.
     marked: Vec<u8>,
+    /// Scratch of [`SplitRows::build`]: each particle's index in `targets`.
+    target_of: Vec<u32>,
     /// Built for the current list (cleared whenever the blocks are indexed again).
     pub built: bool,
 }
@@ -876,6 +894,9 @@ impl Default for SplitRows {
         SplitRows {
             row: 0,
             crossing: Vec::new(),
+            targets: Vec::new(),
+            crossing_to: Vec::new(),
+            sums: Vec::new(),
             size: 0,
             cross_before: 0,
             dependent: Vec::new(),
@@ -884,6 +905,7 @@ impl Default for SplitRows {
             timed: [0.0; 2],
             splits: 0,
             marked: Vec::new(),
+            target_of: Vec::new(),
             built: false,
         }
     }
@@ -920,6 +942,7 @@ impl SplitRows {
                 self.cross_before += b - to;
             }
         }
+        self.index_targets(pairs, hi as usize);
         if self.size < rows {
             self.mark_ghosts_and_dependent(pairs, row_start);
         }
@@ -935,11 +958,56 @@ impl SplitRows {
     /// The share stays.
     pub fn clear(&mut self) {
         self.crossing.clear();
+        self.targets.clear();
+        self.crossing_to.clear();
         self.dependent.clear();
         self.ghosts.clear();
         self.row = 0;
         self.cross_before = 0;
         self.built = false;
+    }
+
+    /// [`SplitRows::targets`] and [`SplitRows::crossing_to`] of the crossing pairs, whose j lie
+    /// in `row..end`.
+    fn index_targets(&mut self, pairs: &[(u32, u32)], end: usize) {
+        const FREE: u32 = u32::MAX;
+        const REACHED: u32 = u32::MAX - 1;
+        let s = self.row;
+        self.target_of.clear();
+        self.target_of.resize(end - s, FREE);
+        for &p in &self.crossing {
+            self.target_of[pairs[p as usize].1 as usize - s] = REACHED;
+        }
+        for (k, t) in self.target_of.iter_mut().enumerate() {
+            if *t == REACHED {
+                *t = self.targets.len() as u32;
+                self.targets.push((s + k) as u32);
+            }
+        }
+        let target_of = &self.target_of;
+        self.crossing_to.extend(
+            self.crossing
+                .iter()
+                .map(|&p| target_of[pairs[p as usize].1 as usize - s]),
+        );
+        self.sums.resize(self.targets.len(), Vec3::zeros());
+    }
+
+    /// Sum the crossing pairs' forces on each target, in pair order from zero, into `sums`:
+    /// `out[p − first]` is pair p's force on j. Each sum is bitwise the one a particle's force
+    /// reaches after its crossing terms when it starts from zero and adds them one by one (its
+    /// first terms, [`split_block`]), so the second task adds one force a target.
+    fn sum_crossing(
+        crossing: &[u32],
+        crossing_to: &[u32],
+        out: &[Vec3],
+        first: usize,
+        sums: &mut [Vec3],
+    ) {
+        sums.fill(Vec3::zeros());
+        for (&p, &t) in crossing.iter().zip(crossing_to) {
+            sums[t as usize] += out[p as usize - first];
+        }
     }
 
     /// [`SplitRows::dependent`]: the particles from the split on with a cross slot of a row
@@ -1173,14 +1241,22 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         &finished
     };
     let cross = run.cross;
-    let crossing_pairs = &split.crossing;
+    let (crossing_pairs, crossing_to, targets) =
+        (&split.crossing, &split.crossing_to, &split.targets);
+    let mut sums = std::mem::take(&mut split.sums);
+    let shared_sums = SharedForces {
+        ptr: sums.as_mut_ptr(),
+        len: sums.len(),
+    };
     let dependent = &split.dependent;
     let start = std::time::Instant::now();
     let task_a = || {
         let (f_head, f_pa) = f_a.split_at_mut(lo);
-        // SAFETY: the only writer of the first part's pair forces, before `computed`
-        let own = unsafe { shared_a.slice_mut() };
-        let mut t = block_pass::<L, S, _, COMMIT>(inp, part_a, PairForces { out: own });
+        // SAFETY: the only writer of the first part's pair forces and of the sums, before
+        // `computed`
+        let (own, sums) = unsafe { (shared_a.slice_mut(), shared_sums.slice_mut()) };
+        let mut t = block_pass::<L, S, _, COMMIT>(inp, part_a, PairForces { out: &mut *own });
+        SplitRows::sum_crossing(crossing_pairs, crossing_to, own, p_lo, sums);
         computed.store(true, Ordering::Release);
         if b > 0 {
             let head = BlockRun {
@@ -1229,12 +1305,12 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
             start.elapsed() - from
         };
         let mut waited = wait(&computed);
-        // SAFETY: the first task wrote its part's pair forces before setting `computed`
-        let crossing = unsafe { shared_a.slice() };
+        // SAFETY: the first task wrote the sums before setting `computed` and no longer
+        // touches them
+        let sums = unsafe { shared_sums.slice() };
         f_pb.fill(Vec3::zeros());
-        for &p in crossing_pairs {
-            let p = p as usize;
-            f_pb[pairs[p].1 as usize - s] += crossing[p - p_lo];
+        for (&j, &sum) in targets.iter().zip(sums) {
+            f_pb[j as usize - s] += sum;
         }
         let later = LaterBlocks {
             end: hi,
@@ -1263,6 +1339,7 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         (t, start.elapsed() - waited)
     };
     let ((ta, time_a), (tb, time_b)) = rayon::join(task_a, task_b);
+    split.sums = sums;
     split.timed(time_a, time_b, pairs, row_start);
     ta.merge(tb)
 }
