@@ -1406,18 +1406,17 @@ pub struct PairBlocks {
 
 impl PairBlocks {
     /// Add to `f`, the forces of particles `first..first + f.len()`, the forces of their cross
-    /// pairs in slot order.
+    /// pairs: each particle's summed from zero in slot order, then added to it.
     #[inline]
     pub fn add_cross(&self, first: usize, f: &mut [Vec3]) {
-        // one flat pass over the particles' places: each particle's in place order, as a loop
-        // per particle would add them, without a loop exit that depends on its count
         let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
-        for (&p, c) in self.owner[places.clone()]
-            .iter()
-            .zip(&self.cross_force[places])
-        {
-            f[p as usize - first] += *c;
-        }
+        // SAFETY: the pointer and length are those of the array, borrowed for the call
+        let cross = crate::forces::SharedForces {
+            ptr: self.cross_force.as_ptr().cast_mut(),
+            len: self.cross_force.len(),
+        };
+        // SAFETY: read only, through a shared borrow of the array
+        unsafe { self.add_places(cross, first, f, places, &[], &[]) }
     }
 
     /// [`PairBlocks::add_cross`] with the cross forces read through `cross` (the force loop's
@@ -1432,11 +1431,101 @@ impl PairBlocks {
         f: &mut [Vec3],
     ) {
         let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
-        assert!(places.end <= cross.len);
-        for (&p, k) in self.owner[places.clone()].iter().zip(places) {
-            // SAFETY: k is within the array (checked above), written, and not being written
-            f[p as usize - first] += unsafe { cross.ptr.add(k).read() };
+        // SAFETY: as the caller guarantees
+        unsafe { self.add_places(cross, first, f, places, &[], &[]) }
+    }
+
+    /// [`PairBlocks::add_cross_from`] where each particle p of `begun` (`(p, c)`, in
+    /// increasing order, within `first..first + f.len()`) starts from the sum of its first c
+    /// slots, `sums` ([`PairBlocks::sum_first_slots`]), instead of reading them: the same bits.
+    ///
+    /// # Safety
+    /// Every place of these particles but the first c of `begun`'s has been written, and is not
+    /// being written.
+    pub(crate) unsafe fn add_cross_begun(
+        &self,
+        cross: crate::forces::SharedForces,
+        first: usize,
+        f: &mut [Vec3],
+        begun: &[(u32, u32)],
+        sums: &[Vec3],
+    ) {
+        let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
+        // SAFETY: as the caller guarantees
+        unsafe { self.add_places(cross, first, f, places, begun, sums) }
+    }
+
+    /// Into `sums`, the sum from zero in slot order of the first c slots of each particle p
+    /// of `begun` (`(p, c)`).
+    ///
+    /// # Safety
+    /// Those slots have been written, and are not being written.
+    pub(crate) unsafe fn sum_first_slots(
+        &self,
+        cross: crate::forces::SharedForces,
+        begun: &[(u32, u32)],
+        sums: &mut [Vec3],
+    ) {
+        assert_eq!(begun.len(), sums.len());
+        for (&(p, c), sum) in begun.iter().zip(sums) {
+            let from = self.col_start[p as usize] as usize;
+            let slots = from..from + c as usize;
+            assert!(slots.end <= (self.col_start[p as usize + 1] as usize).min(cross.len));
+            let mut acc = Vec3::zeros();
+            for k in slots {
+                // SAFETY: within the array (checked above), written, and not being written
+                acc += unsafe { cross.ptr.add(k).read() };
+            }
+            *sum = acc;
         }
+    }
+
+    /// The particles' sums of their places `places` (each particle's places together, in
+    /// slot order), added to `f` (particles `first..`); a particle of `begun` starts from its
+    /// entry of `sums` after its first c places. One pass over the places, a particle at a
+    /// time: most particles have none.
+    ///
+    /// # Safety
+    /// The places read (all of `places` but the first c of `begun`'s particles) have been
+    /// written, and are not being written.
+    #[inline(always)]
+    unsafe fn add_places(
+        &self,
+        cross: crate::forces::SharedForces,
+        first: usize,
+        f: &mut [Vec3],
+        places: std::ops::Range<usize>,
+        begun: &[(u32, u32)],
+        sums: &[Vec3],
+    ) {
+        assert!(places.end <= cross.len && places.end <= self.owner.len());
+        assert_eq!(begun.len(), sums.len());
+        let mut next = 0;
+        let mut k = places.start;
+        while k < places.end {
+            let p = self.owner[k] as usize;
+            let end = self.col_start[p + 1] as usize;
+            assert!(end <= places.end);
+            let mut acc = Vec3::zeros();
+            if let Some(&(q, c)) = begun.get(next)
+                && q as usize == p
+            {
+                acc = sums[next];
+                k += c as usize;
+                next += 1;
+            }
+            while k < end {
+                // SAFETY: within the array (checked above), written, and not being written
+                acc += unsafe { cross.ptr.add(k).read() };
+                k += 1;
+            }
+            f[p - first] += acc;
+        }
+        assert_eq!(
+            next,
+            begun.len(),
+            "every particle of `begun` has places here"
+        );
     }
 
     /// [`PairBlocks::add_cross`] if the force loop left the cross pairs pending (else nothing).
@@ -1575,6 +1664,67 @@ mod tests {
                 assert_eq!(a.to_bits(), b.to_bits());
                 assert!((b * b - mi * mj / (mi + mj)).abs() < 1e-15 * mi);
             }
+        }
+    }
+
+    #[test]
+    fn a_particle_started_from_the_sum_of_its_first_cross_slots_gets_the_whole_sum_bitwise() {
+        use rand::RngExt;
+        let mut g = crate::powder::rng(7);
+        let counts = [0u32, 3, 1, 4, 0, 2, 5];
+        let mut col_start = vec![0u32];
+        let mut owner = Vec::new();
+        for (p, &c) in counts.iter().enumerate() {
+            col_start.push(col_start[p] + c);
+            owner.extend(std::iter::repeat_n(p as u32, c as usize));
+        }
+        let mut draw = || Vec3::from_fn(|_, _| g.random_range(-1.0..1.0) * 1e-3);
+        let cross_force: Vec<Vec3> = owner.iter().map(|_| draw()).collect();
+        let start: Vec<Vec3> = counts.iter().map(|_| draw()).collect();
+        let blocks = PairBlocks {
+            col_start: col_start.clone(),
+            owner,
+            cross_force,
+            ..Default::default()
+        };
+        // each particle's slots summed from zero in slot order, then added to it
+        let expected: Vec<Vec3> = (0..counts.len())
+            .map(|p| {
+                let slots = col_start[p] as usize..col_start[p + 1] as usize;
+                if slots.is_empty() {
+                    return start[p];
+                }
+                let sum = blocks.cross_force[slots]
+                    .iter()
+                    .fold(Vec3::zeros(), |acc, c| acc + c);
+                start[p] + sum
+            })
+            .collect();
+        let bits = |v: &[Vec3]| -> Vec<[u64; 3]> {
+            v.iter()
+                .map(|f| [f.x.to_bits(), f.y.to_bits(), f.z.to_bits()])
+                .collect()
+        };
+        let mut whole = start.clone();
+        blocks.add_cross(0, &mut whole);
+        assert_eq!(bits(&whole), bits(&expected));
+        let cross = crate::forces::SharedForces {
+            ptr: blocks.cross_force.as_ptr().cast_mut(),
+            len: blocks.cross_force.len(),
+        };
+        // some of a particle's slots, all of them, one; then particles from 2 on only
+        for (first, begun) in [
+            (0, vec![(1u32, 2u32), (3, 4), (5, 1), (6, 3)]),
+            (2, vec![(2, 1), (6, 5)]),
+        ] {
+            let mut sums = vec![Vec3::zeros(); begun.len()];
+            let mut from_sums = start[first..].to_vec();
+            // SAFETY: the array is borrowed, read only, for the whole test
+            unsafe {
+                blocks.sum_first_slots(cross, &begun, &mut sums);
+                blocks.add_cross_begun(cross, first, &mut from_sums, &begun, &sums);
+            }
+            assert_eq!(bits(&from_sums), bits(&expected[first..]), "from {first}");
         }
     }
 

@@ -534,7 +534,7 @@ fn integrate(
     mut tally: ResMut<StepTally>,
     mut stale: ResMut<ComponentsStale>,
 ) {
-    let blocks = &mut contacts.blocks;
+    let blocks = &contacts.blocks;
     let (bad, moved) = match &*walls {
         Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference, blocks),
         _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference, blocks),
@@ -556,7 +556,7 @@ fn integrate_in<S: Space>(
     bodies: &mut SolverBodies,
     process: &Process,
     reference: &[Vec3],
-    blocks: &mut crate::neighbour::PairBlocks,
+    blocks: &crate::neighbour::PairBlocks,
 ) -> (Option<usize>, Option<f64>) {
     let u = crate::integrate::Update {
         dt: process.dt,
@@ -565,24 +565,17 @@ fn integrate_in<S: Space>(
         // one at a time; the same bits either way)
         vector: PairKernel::detect() != PairKernel::Scalar,
     };
-    // the cross slots, unless the update adds them: the next force pass writes every one
-    let mut slots = if blocks.pending {
-        Vec::new()
-    } else {
-        std::mem::take(&mut blocks.cross_force)
-    };
-    let index = &*blocks;
     let SolverBodies { x, v, f, m, .. } = bodies;
     let measured = reference.len() == x.len();
     // particles first..first + x.len(): the first non-finite one and the largest displacement
     let run = |first: usize, x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], m: &[f64]| {
-        index.add_pending(first, f);
+        blocks.add_pending(first, f);
         let reference = measured.then(|| &reference[first..first + x.len()]);
         let run = crate::integrate::Run::new(x, v, f, m, reference);
         let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
-    let (bad, moved) = if crate::workers::owns_halves(x.len()) && index.split.falls_inside(x.len())
+    let (bad, moved) = if crate::workers::owns_halves(x.len()) && blocks.split.falls_inside(x.len())
     {
         // each thread the particles whose forces it summed (`forces::owned_halves`)
         let halves = Piece {
@@ -592,7 +585,7 @@ fn integrate_in<S: Space>(
             f,
             m,
         };
-        update_owned_halves(&run, halves, &index.split, &index.col_start, &mut slots)
+        update_owned_halves(&run, halves, &blocks.split)
     } else if crate::workers::shares_one_block(x.len()) {
         use rayon::prelude::*;
         // in the force loop's blocks, so that a thread updates the particles it summed; a
@@ -614,9 +607,6 @@ fn integrate_in<S: Space>(
     } else {
         run(0, x, v, f, m)
     };
-    if !blocks.pending {
-        blocks.cross_force = slots;
-    }
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
 }
@@ -683,19 +673,17 @@ impl Drop for Handoff<'_, '_> {
 
 /// The update of `all` particles with two threads that own halves (`forces::owned_halves`):
 /// each updates the particles whose forces it summed. The first thread's next force pass
-/// reads its ghosts (`SplitRows::ghosts`: the second's particles its pairs reach) and writes
-/// their cross slots, lines the other core holds; far apart cores (a round trip of 400 ns)
-/// then wait for each in the pass's first rows. So the second thread updates the ghosts first
-/// and hands them over, and the first, done with its own particles, reads them and clears
-/// their slots (`slots`; the next pass writes every one), while the second updates the rest.
+/// reads its ghosts (`SplitRows::ghosts`: the second's particles its pairs reach), lines the
+/// other core holds; far apart cores (a round trip of 400 ns) then wait for each in the
+/// pass's first rows. So the second thread updates the ghosts first and hands them over, and
+/// the first, done with its own particles, reads them while the second updates the rest.
 /// The first does that only if the second has started: it does not wait for a task that it
-/// may have to run itself.
+/// may have to run itself. (The cross slots the first writes for the second's particles stay
+/// in its cache: it sums them itself, `SplitRows::begun`.)
 fn update_owned_halves<R>(
     run: &R,
     all: Piece,
     split: &crate::forces::SplitRows,
-    col_start: &[u32],
-    slots: &mut [Vec3],
 ) -> (Option<usize>, f64)
 where
     R: Fn(usize, &mut [Vec3], &mut [Vec3], &mut [Vec3], &[f64]) -> (Option<usize>, f64) + Sync,
@@ -728,13 +716,6 @@ where
                     .sum::<f64>();
             }
             std::hint::black_box(sum);
-            for &(g0, g1) in &split.ghosts {
-                let places = col_start[g0 as usize] as usize..col_start[g1 as usize] as usize;
-                // (none if the update adds the slots itself)
-                if let Some(slots) = slots.get_mut(places) {
-                    slots.fill(Vec3::zeros());
-                }
-            }
         }
         updated
     };

@@ -402,7 +402,7 @@ impl<'a> PairSlices<'a> {
     }
 }
 
-/// An array of forces that parallel tasks share through a raw pointer, in one of two ways:
+/// An array of forces that parallel tasks share through a raw pointer, in one of these ways:
 /// - the cross pairs' forces (`PairBlocks::cross_force`), written by the blocks in parallel:
 ///   every place is written by exactly one cross pair, since the block index's `slot_place` is
 ///   a permutation of the places, so no two tasks touch one element, and the array is read only
@@ -411,15 +411,17 @@ impl<'a> PairSlices<'a> {
 ///   and then, once its flag says so, only read, by both tasks;
 /// - in [`owned_halves`], the cross pairs' forces read by each task for its own particles
 ///   ([`PairBlocks::add_cross_from`]) once every place of those particles has been written
-///   (by itself, or by the first task before its flag), while other places may still be
-///   written.
+///   (by itself; the first task's places of the second's particles are summed by the first,
+///   [`SplitRows::begun`]), while other places may still be written;
+/// - a task's sums for the other ([`SplitRows::targets`], [`SplitRows::begun`]), written by it
+///   alone and then, once its flag says so, only read by the other.
 #[derive(Clone, Copy)]
 pub(crate) struct SharedForces {
     pub(crate) ptr: *mut Vec3,
     pub(crate) len: usize,
 }
 
-// SAFETY: the tasks that share a `SharedForces` access it in one of the two ways above
+// SAFETY: the tasks that share a `SharedForces` access it in one of the ways above
 unsafe impl Send for SharedForces {}
 unsafe impl Sync for SharedForces {}
 
@@ -866,6 +868,14 @@ pub struct SplitRows {
     /// The runs `(from, to)` of particles from `row` on that have a cross slot written by the
     /// first task (a pair from a row before `row`), in increasing order.
     pub dependent: Vec<(u32, u32)>,
+    /// The particles from `row` on with cross slots of rows before `row`, each with the
+    /// number of those slots, which come first among its slots (slots are numbered in pair
+    /// order), in increasing order: the first task sums those slots of each
+    /// (`PairBlocks::sum_first_slots`), so that the second reads one force a particle and
+    /// none of the slots (`PairBlocks::add_cross_begun`).
+    pub begun: Vec<(u32, u32)>,
+    /// The sums of `begun` (scratch of the force loop).
+    begun_sums: Vec<Vec3>,
     /// The runs `(from, to)` of particles from `row` on that a row before `row` pairs with (the
     /// first task's ghosts: their positions and velocities, and their cross slots, are what it
     /// needs of the second task's), in increasing order, at most [`MAX_GHOST_RUNS`] of them.
@@ -879,7 +889,8 @@ pub struct SplitRows {
     splits: u32,
     /// Scratch of [`SplitRows::build`]: which particles from `row` on are dependent.
     marked: Vec<u8>,
-    /// Scratch of [`SplitRows::build`]: each particle's index in `targets`.
+    /// Scratch of [`SplitRows::build`]: each particle's index in `targets`, or its count of
+    /// `begun` slots.
     target_of: Vec<u32>,
     /// Built for the current list (cleared whenever the blocks are indexed again).
     pub built: bool,
@@ -900,6 +911,8 @@ impl Default for SplitRows {
             size: 0,
             cross_before: 0,
             dependent: Vec::new(),
+            begun: Vec::new(),
+            begun_sums: Vec::new(),
             ghosts: Vec::new(),
             share: 0.5,
             timed: [0.0; 2],
@@ -961,6 +974,7 @@ impl SplitRows {
         self.targets.clear();
         self.crossing_to.clear();
         self.dependent.clear();
+        self.begun.clear();
         self.ghosts.clear();
         self.row = 0;
         self.cross_before = 0;
@@ -1021,6 +1035,9 @@ impl SplitRows {
         let (rows, s) = (row_start.len() - 1, self.row);
         self.marked.clear();
         self.marked.resize(rows - s, 0);
+        let begun = &mut self.target_of;
+        begun.clear();
+        begun.resize(rows - s, 0);
         for h in 0..s {
             let end = ((h / self.size + 1) * self.size).max(s) as u32;
             let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
@@ -1032,6 +1049,7 @@ impl SplitRows {
             }
             for q in &pairs[from..b] {
                 self.marked[q.1 as usize - s] |= GHOST | DEPENDENT;
+                begun[q.1 as usize - s] += 1;
             }
         }
         let runs = |mark: u8, out: &mut Vec<(u32, u32)>| {
@@ -1053,6 +1071,12 @@ impl SplitRows {
             }
         };
         runs(DEPENDENT, &mut self.dependent);
+        self.begun.extend(
+            (self.target_of.iter().enumerate())
+                .filter(|c| *c.1 > 0)
+                .map(|(k, &c)| ((s + k) as u32, c)),
+        );
+        self.begun_sums.resize(self.begun.len(), Vec3::zeros());
         runs(GHOST, &mut self.ghosts);
         // at most `MAX_GHOST_RUNS`: the closest runs joined
         while self.ghosts.len() > MAX_GHOST_RUNS {
@@ -1188,10 +1212,13 @@ fn scatter_rows(
 /// [`split_block`] shares a single block (its first part's pair forces computed first, so the
 /// second waits for nothing); the others run whole, each on the thread whose side it lies.
 /// Then each thread adds its particles' cross slots: the first's were all written by itself
-/// (a pair's j is above its row), the second's partly by the first (`split.dependent`), which
-/// the second adds last, once the first has written those slots: after its blocks before the
-/// split block when its part of that block has no cross pairs (the usual case: far apart cores
-/// then wait 5–8 µs less a step at 10⁴ particles), else after all its pairs.
+/// (a pair's j is above its row), the second's partly by the first (`split.dependent`). Those
+/// the first wrote come first among a particle's slots, and the first sums them itself
+/// (`split.begun`), once written: after its blocks before the split block when its part of
+/// that block has no cross pairs (the usual case), else after all its pairs. The second adds
+/// its dependent particles last, each from that sum on, and reads none of the first's slots:
+/// those lines stay in the first's cache (at 10⁴ particles 1859 slots, 44 kB a step, that far
+/// apart cores passed to and fro at about 450 ns a line).
 fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
     inp: &PairInput<L, S>,
     blocks: &PairBlocks,
@@ -1229,17 +1256,10 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         ptr: out_a.as_mut_ptr(),
         len: out_a.len(),
     };
-    // the first task's part of the split block computed; all its pairs done
+    // the first task's part of the split block computed (and the crossing sums); the sums of
+    // the slots it writes for the second task's particles made
     let computed = AtomicBool::new(false);
-    let finished = AtomicBool::new(false);
-    // the first task's blocks before the split block done: with no cross pairs of the split
-    // block's first part (`cross_before`), every cross slot it writes is written
-    let head_done = AtomicBool::new(false);
-    let dependent_ready = if split.cross_before == 0 {
-        &head_done
-    } else {
-        &finished
-    };
+    let begun_ready = AtomicBool::new(false);
     let cross = run.cross;
     let (crossing_pairs, crossing_to, targets) =
         (&split.crossing, &split.crossing_to, &split.targets);
@@ -1248,7 +1268,20 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         ptr: sums.as_mut_ptr(),
         len: sums.len(),
     };
-    let dependent = &split.dependent;
+    let (dependent, begun) = (&split.dependent, &split.begun);
+    let mut begun_sums = std::mem::take(&mut split.begun_sums);
+    let shared_begun = SharedForces {
+        ptr: begun_sums.as_mut_ptr(),
+        len: begun_sums.len(),
+    };
+    // the first task's sums of the slots it writes for the second's particles
+    let sum_begun = || {
+        // SAFETY: every slot of `begun` this task writes is written, and the slots are read
+        // only (the second task reads none of them); the only writer of the sums, before
+        // `begun_ready`
+        unsafe { blocks.sum_first_slots(cross, begun, shared_begun.slice_mut()) };
+        begun_ready.store(true, Ordering::Release);
+    };
     let start = std::time::Instant::now();
     let task_a = || {
         let (f_head, f_pa) = f_a.split_at_mut(lo);
@@ -1269,7 +1302,11 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
             };
             t = t.merge(block_runs::<L, S, COMMIT>(inp, blocks, n, head, false));
         }
-        head_done.store(true, Ordering::Release);
+        // with no cross pairs of the split block's first part (`cross_before`, the usual
+        // case), every slot this task writes is written
+        if split.cross_before == 0 {
+            sum_begun();
+        }
         // SAFETY: from here on the first part's pair forces are only read
         let own = unsafe { shared_a.slice() };
         f_pa.fill(Vec3::zeros());
@@ -1279,7 +1316,9 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
             cross,
         };
         scatter_rows(pairs, row_start, own, p_lo, lo..s, lo, f_pa, later);
-        finished.store(true, Ordering::Release);
+        if split.cross_before > 0 {
+            sum_begun();
+        }
         // SAFETY: the places of particles below s are written by this task's pairs only,
         // all of them done
         unsafe { blocks.add_cross_from(cross, 0, f_a) };
@@ -1319,7 +1358,7 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         };
         scatter_rows(pairs, row_start, out_b, p_s, s..hi, s, f_pb, later);
         // the particles whose cross slots this task wrote alone, then, once the first task
-        // has written its slots, the others
+        // has summed the slots it wrote, the others
         let mut from = s;
         for &(d0, d1) in dependent {
             let (d0, d1) = (d0 as usize, d1 as usize);
@@ -1329,17 +1368,31 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         }
         // SAFETY: as above
         unsafe { blocks.add_cross_from(cross, from, &mut f_b[from - s..]) };
-        waited += wait(dependent_ready);
+        waited += wait(&begun_ready);
+        // SAFETY: the first task wrote the sums before `begun_ready` and no longer touches them
+        let sums = unsafe { shared_begun.slice() };
+        let mut next = 0;
         for &(d0, d1) in dependent {
             let (d0, d1) = (d0 as usize, d1 as usize);
-            // SAFETY: both tasks have written all their slots (the first's blocks before the
-            // split block write all of its slots when its part of that block writes none)
-            unsafe { blocks.add_cross_from(cross, d0, &mut f_b[d0 - s..d1 - s]) };
+            let k = next + begun[next..].partition_point(|e| (e.0 as usize) < d1);
+            // SAFETY: this task's slots are written; those of the first task are the first
+            // slots of the particles of `begun`, which it summed
+            unsafe {
+                blocks.add_cross_begun(
+                    cross,
+                    d0,
+                    &mut f_b[d0 - s..d1 - s],
+                    &begun[next..k],
+                    &sums[next..k],
+                )
+            };
+            next = k;
         }
         (t, start.elapsed() - waited)
     };
     let ((ta, time_a), (tb, time_b)) = rayon::join(task_a, task_b);
     split.sums = sums;
+    split.begun_sums = begun_sums;
     split.timed(time_a, time_b, pairs, row_start);
     ta.merge(tb)
 }
