@@ -1041,6 +1041,10 @@ impl SplitRows {
         for h in 0..s {
             let end = ((h / self.size + 1) * self.size).max(s) as u32;
             let (a, b) = (row_start[h] as usize, row_start[h + 1] as usize);
+            // most rows reach no particle from the split on (their last pair, the largest j)
+            if a == b || (pairs[b - 1].1 as usize) < s {
+                continue;
+            }
             // rows are sorted by j
             let ghost = a + pairs[a..b].partition_point(|q| (q.1 as usize) < s);
             let from = ghost + pairs[ghost..b].partition_point(|q| q.1 < end);
