@@ -220,7 +220,7 @@ fn round_trip(t: Option<f64>) -> String {
 /// [`round_trip`]s).
 fn round_trip_line(timed: &str) -> String {
     format!(
-        "  core-to-core round trip: {timed} (this project's hosts: about 100 ns with the cores near, 400–500 ns far apart, where two threads gain about 1.66× at 10⁴ particles instead of 1.9×)"
+        "  core-to-core round trip: {timed} (this project's hosts: about 100 ns with the cores near, 400–500 ns far apart, where two threads gain about 1.72× at 10⁴ particles instead of 1.9×)"
     )
 }
 
