@@ -1409,14 +1409,12 @@ impl PairBlocks {
     /// pairs: each particle's summed from zero in slot order, then added to it.
     #[inline]
     pub fn add_cross(&self, first: usize, f: &mut [Vec3]) {
-        let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
-        // SAFETY: the pointer and length are those of the array, borrowed for the call
         let cross = crate::forces::SharedForces {
             ptr: self.cross_force.as_ptr().cast_mut(),
             len: self.cross_force.len(),
         };
-        // SAFETY: read only, through a shared borrow of the array
-        unsafe { self.add_places(cross, first, f, places, &[], &[]) }
+        // SAFETY: the array, read only through a shared borrow for the call
+        unsafe { self.add_cross_begun(cross, first, f, &[], &[]) }
     }
 
     /// [`PairBlocks::add_cross`] with the cross forces read through `cross` (the force loop's
@@ -1430,14 +1428,14 @@ impl PairBlocks {
         first: usize,
         f: &mut [Vec3],
     ) {
-        let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
         // SAFETY: as the caller guarantees
-        unsafe { self.add_places(cross, first, f, places, &[], &[]) }
+        unsafe { self.add_cross_begun(cross, first, f, &[], &[]) }
     }
 
     /// [`PairBlocks::add_cross_from`] where each particle p of `begun` (`(p, c)`, in
     /// increasing order, within `first..first + f.len()`) starts from the sum of its first c
     /// slots, `sums` ([`PairBlocks::sum_first_slots`]), instead of reading them: the same bits.
+    /// One pass over the particles' places, a particle at a time (most particles have none).
     ///
     /// # Safety
     /// Every place of these particles but the first c of `begun`'s has been written, and is not
@@ -1451,8 +1449,35 @@ impl PairBlocks {
         sums: &[Vec3],
     ) {
         let places = self.col_start[first] as usize..self.col_start[first + f.len()] as usize;
-        // SAFETY: as the caller guarantees
-        unsafe { self.add_places(cross, first, f, places, begun, sums) }
+        assert!(places.end <= cross.len && places.end <= self.owner.len());
+        assert_eq!(begun.len(), sums.len());
+        let mut next = 0;
+        let mut k = places.start;
+        while k < places.end {
+            let p = self.owner[k] as usize;
+            let end = self.col_start[p + 1] as usize;
+            assert!(end <= places.end);
+            let mut acc = Vec3::zeros();
+            if let Some(&(q, c)) = begun.get(next)
+                && q as usize == p
+            {
+                acc = sums[next];
+                k += c as usize;
+                next += 1;
+                assert!(k <= end, "no more first slots than slots");
+            }
+            while k < end {
+                // SAFETY: within the array (checked above), written, and not being written
+                acc += unsafe { cross.ptr.add(k).read() };
+                k += 1;
+            }
+            f[p - first] += acc;
+        }
+        assert_eq!(
+            next,
+            begun.len(),
+            "every particle of `begun` has places here"
+        );
     }
 
     /// Into `sums`, the sum from zero in slot order of the first c slots of each particle p
@@ -1478,54 +1503,6 @@ impl PairBlocks {
             }
             *sum = acc;
         }
-    }
-
-    /// The particles' sums of their places `places` (each particle's places together, in
-    /// slot order), added to `f` (particles `first..`); a particle of `begun` starts from its
-    /// entry of `sums` after its first c places. One pass over the places, a particle at a
-    /// time: most particles have none.
-    ///
-    /// # Safety
-    /// The places read (all of `places` but the first c of `begun`'s particles) have been
-    /// written, and are not being written.
-    #[inline(always)]
-    unsafe fn add_places(
-        &self,
-        cross: crate::forces::SharedForces,
-        first: usize,
-        f: &mut [Vec3],
-        places: std::ops::Range<usize>,
-        begun: &[(u32, u32)],
-        sums: &[Vec3],
-    ) {
-        assert!(places.end <= cross.len && places.end <= self.owner.len());
-        assert_eq!(begun.len(), sums.len());
-        let mut next = 0;
-        let mut k = places.start;
-        while k < places.end {
-            let p = self.owner[k] as usize;
-            let end = self.col_start[p + 1] as usize;
-            assert!(end <= places.end);
-            let mut acc = Vec3::zeros();
-            if let Some(&(q, c)) = begun.get(next)
-                && q as usize == p
-            {
-                acc = sums[next];
-                k += c as usize;
-                next += 1;
-            }
-            while k < end {
-                // SAFETY: within the array (checked above), written, and not being written
-                acc += unsafe { cross.ptr.add(k).read() };
-                k += 1;
-            }
-            f[p - first] += acc;
-        }
-        assert_eq!(
-            next,
-            begun.len(),
-            "every particle of `begun` has places here"
-        );
     }
 
     /// [`PairBlocks::add_cross`] if the force loop left the cross pairs pending (else nothing).

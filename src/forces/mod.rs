@@ -426,6 +426,14 @@ unsafe impl Send for SharedForces {}
 unsafe impl Sync for SharedForces {}
 
 impl SharedForces {
+    /// The array `v`, to be shared as above while `v` stays alive and unmoved.
+    fn over(v: &mut [Vec3]) -> Self {
+        SharedForces {
+            ptr: v.as_mut_ptr(),
+            len: v.len(),
+        }
+    }
+
     /// # Safety
     /// No other access while the slice lives.
     #[allow(clippy::mut_from_ref)]
@@ -762,18 +770,12 @@ fn split_block<L: ContactLaw, S: Space, const COMMIT: bool>(
     let (out_a, out_b) = out.split_at_mut(mid);
     let (f_a, f_b) = f.split_at_mut(split_row);
     // the first task's pair forces, which the second reads once `computed` is set
-    let shared_a = SharedForces {
-        ptr: out_a.as_mut_ptr(),
-        len: out_a.len(),
-    };
+    let shared_a = SharedForces::over(out_a);
     let computed = AtomicBool::new(false);
     let (crossing_pairs, crossing_to, targets) =
         (&split.crossing, &split.crossing_to, &split.targets);
     let mut sums = std::mem::take(&mut split.sums);
-    let shared_sums = SharedForces {
-        ptr: sums.as_mut_ptr(),
-        len: sums.len(),
-    };
+    let shared_sums = SharedForces::over(&mut sums);
     let start = std::time::Instant::now();
     let ((ta, time_a), (tb, time_b)) = rayon::join(
         || {
@@ -1256,10 +1258,7 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
         out.resize(p_hi - p_lo, Vec3::zeros());
     }
     let (out_a, out_b) = out[..p_hi - p_lo].split_at_mut(p_s - p_lo);
-    let shared_a = SharedForces {
-        ptr: out_a.as_mut_ptr(),
-        len: out_a.len(),
-    };
+    let shared_a = SharedForces::over(out_a);
     // the first task's part of the split block computed (and the crossing sums); the sums of
     // the slots it writes for the second task's particles made
     let computed = AtomicBool::new(false);
@@ -1268,16 +1267,10 @@ fn owned_halves<L: ContactLaw, S: Space, const COMMIT: bool>(
     let (crossing_pairs, crossing_to, targets) =
         (&split.crossing, &split.crossing_to, &split.targets);
     let mut sums = std::mem::take(&mut split.sums);
-    let shared_sums = SharedForces {
-        ptr: sums.as_mut_ptr(),
-        len: sums.len(),
-    };
+    let shared_sums = SharedForces::over(&mut sums);
     let (dependent, begun) = (&split.dependent, &split.begun);
     let mut begun_sums = std::mem::take(&mut split.begun_sums);
-    let shared_begun = SharedForces {
-        ptr: begun_sums.as_mut_ptr(),
-        len: begun_sums.len(),
-    };
+    let shared_begun = SharedForces::over(&mut begun_sums);
     // the first task's sums of the slots it writes for the second's particles
     let sum_begun = || {
         // SAFETY: every slot of `begun` this task writes is written, and the slots are read
@@ -1573,10 +1566,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         slices,
         f,
         places: &blocks.slot_place,
-        cross: SharedForces {
-            ptr: cross.as_mut_ptr(),
-            len: cross.len(),
-        },
+        cross: SharedForces::over(&mut cross),
     };
     let owned = parallel && crate::workers::owns_halves(n);
     if owned && !blocks.split.built {
