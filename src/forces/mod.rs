@@ -879,8 +879,8 @@ pub struct SplitRows {
     /// The sums of `begun` (scratch of the force loop).
     begun_sums: Vec<Vec3>,
     /// The runs `(from, to)` of particles from `row` on that a row before `row` pairs with (the
-    /// first task's ghosts: their positions and velocities, and their cross slots, are what it
-    /// needs of the second task's), in increasing order, at most [`MAX_GHOST_RUNS`] of them.
+    /// first task's ghosts: their positions and velocities are what it needs of the second
+    /// task's), in increasing order, at most [`MAX_GHOST_RUNS`] of them.
     /// The second thread updates them first, so that the first can fetch them while the second
     /// still updates the rest (`step::update_owned_halves`).
     pub ghosts: Vec<(u32, u32)>,
@@ -889,8 +889,8 @@ pub struct SplitRows {
     /// The two tasks' computing times (s) since the share last moved, and the splits timed.
     timed: [f64; 2],
     splits: u32,
-    /// Scratch of [`SplitRows::build`]: which particles from `row` on are dependent.
-    marked: Vec<u8>,
+    /// Scratch of [`SplitRows::build`]: which particles from `row` on are ghosts.
+    marked: Vec<bool>,
     /// Scratch of [`SplitRows::build`]: each particle's index in `targets`, or its count of
     /// `begun` slots.
     target_of: Vec<u32>,
@@ -1032,11 +1032,9 @@ impl SplitRows {
     /// a few particles apart are made one (a particle in a run without a slot of the first
     /// task is only added later than it could be; a ghost run's gaps are fetched for nothing).
     fn mark_ghosts_and_dependent(&mut self, pairs: &[(u32, u32)], row_start: &[u32]) {
-        const GHOST: u8 = 1;
-        const DEPENDENT: u8 = 2;
         let (rows, s) = (row_start.len() - 1, self.row);
         self.marked.clear();
-        self.marked.resize(rows - s, 0);
+        self.marked.resize(rows - s, false);
         let begun = &mut self.target_of;
         begun.clear();
         begun.resize(rows - s, 0);
@@ -1050,40 +1048,41 @@ impl SplitRows {
             // rows are sorted by j
             let ghost = a + pairs[a..b].partition_point(|q| (q.1 as usize) < s);
             let from = ghost + pairs[ghost..b].partition_point(|q| q.1 < end);
-            for q in &pairs[ghost..from] {
-                self.marked[q.1 as usize - s] |= GHOST;
+            for q in &pairs[ghost..b] {
+                self.marked[q.1 as usize - s] = true;
             }
+            // the dependent pairs: those with a cross slot
             for q in &pairs[from..b] {
-                self.marked[q.1 as usize - s] |= GHOST | DEPENDENT;
                 begun[q.1 as usize - s] += 1;
             }
         }
-        let runs = |mark: u8, out: &mut Vec<(u32, u32)>| {
+        // the runs of the particles `marked` (increasing)
+        fn runs(marked: impl Iterator<Item = usize>, out: &mut Vec<(u32, u32)>) {
             const GAP: usize = 16;
             let mut run: Option<(usize, usize)> = None;
-            let marked = self.marked.iter().enumerate().filter(|m| *m.1 & mark != 0);
-            for (k, _) in marked {
+            for k in marked {
                 run = match run {
                     Some((first, last)) if k <= last + GAP => Some((first, k)),
                     Some((first, last)) => {
-                        out.push(((s + first) as u32, (s + last + 1) as u32));
+                        out.push((first as u32, last as u32 + 1));
                         Some((k, k))
                     }
                     None => Some((k, k)),
                 };
             }
             if let Some((first, last)) = run {
-                out.push(((s + first) as u32, (s + last + 1) as u32));
+                out.push((first as u32, last as u32 + 1));
             }
-        };
-        runs(DEPENDENT, &mut self.dependent);
+        }
         self.begun.extend(
             (self.target_of.iter().enumerate())
                 .filter(|c| *c.1 > 0)
                 .map(|(k, &c)| ((s + k) as u32, c)),
         );
         self.begun_sums.resize(self.begun.len(), Vec3::zeros());
-        runs(GHOST, &mut self.ghosts);
+        runs(self.begun.iter().map(|e| e.0 as usize), &mut self.dependent);
+        let ghosts = self.marked.iter().enumerate().filter(|m| *m.1);
+        runs(ghosts.map(|(k, _)| s + k), &mut self.ghosts);
         // at most `MAX_GHOST_RUNS`: the closest runs joined
         while self.ghosts.len() > MAX_GHOST_RUNS {
             let k = (1..self.ghosts.len())
