@@ -353,7 +353,7 @@ pub struct VariantResult {
     pub failure: Option<String>,
 }
 
-fn key(s: &Sample) -> (&'static str, i64) {
+fn key(s: &Sample) -> (crate::phases::ProcessPhase, i64) {
     (s.phase, (s.time * 1e6).round() as i64)
 }
 
@@ -366,7 +366,7 @@ pub fn errors(samples: &[Sample], reference: &[Sample]) -> (f64, f64, f64) {
         .max(1.0);
     let mut k = 0;
     let (mut dens, mut ax, mut rad, mut n) = (0.0f64, 0.0, 0.0, 0usize);
-    for s in samples.iter().filter(|s| s.phase != "filling") {
+    for s in samples.iter().filter(|s| s.phase.is_timed()) {
         while k < reference.len() && key(&reference[k]) != key(s) && reference[k].time <= s.time {
             k += 1;
         }
@@ -410,7 +410,7 @@ pub fn vary(
         let mut sim = Simulation::new(&variant)?;
         let n = sim.particle_count() as f64;
         // a variant that blows up is a result of the study, not the end of it
-        let (summary, failure) = match sim.run(&mut [], &mut ()) {
+        let (summary, failure) = match sim.run(&mut ()) {
             Ok(s) => (s, None),
             Err(e @ Error::Run(_)) => {
                 progress(&format!("  failed: {e}"));
@@ -646,7 +646,7 @@ mod tests {
     fn sample(time: f64, density: f64, axial: f64, pressure: f64) -> Sample {
         let mut s = Sample {
             time,
-            phase: "compaction",
+            phase: crate::phases::ProcessPhase::Compaction,
             relative_density: density,
             pressure,
             ..Default::default()

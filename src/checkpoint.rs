@@ -188,42 +188,6 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     Ok(ck)
 }
 
-/// A phase name (`&'static str`; an alias so that serde does not borrow it from the input).
-pub type StaticName = &'static str;
-
-/// Serde for the `&'static str` names in the state (phase names and "setup"): written as
-/// strings, read back as the matching static name.
-pub mod static_name {
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    /// Every name a phase field can hold.
-    pub const NAMES: &[&str] = &[
-        "setup",
-        "filling",
-        "compaction",
-        "heating",
-        "sintering",
-        "cooling",
-        "unloading",
-        "finished",
-    ];
-
-    /// Write the name.
-    pub fn serialize<S: Serializer>(name: &&'static str, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(name)
-    }
-
-    /// Read a name back as its static string.
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<&'static str, D::Error> {
-        let s = String::deserialize(d)?;
-        NAMES
-            .iter()
-            .find(|n| **n == s)
-            .copied()
-            .ok_or_else(|| serde::de::Error::custom(format!("unknown phase name {s:?}")))
-    }
-}
-
 /// Particle states of the world, by solver index.
 pub(crate) fn save_particles(world: &mut bevy_ecs::world::World) -> Vec<SavedParticle> {
     let mut out: Vec<SavedParticle> = world

@@ -422,6 +422,16 @@ pub struct Record {
     /// Write PNG and SVG plots at the end of the run. Default true.
     #[serde(default = "default_true")]
     pub plots: bool,
+    /// Write the particles at the end of the run to `NAME_packing.csv` (columns
+    /// `x,y,z,r,vx,vy,vz` in m and m/s, numbers that read back to the same bits), readable as
+    /// `powder: File(...)`. Default false.
+    #[serde(default)]
+    pub packing: bool,
+    /// With `packing`, also write them at the end of each phase to `NAME_packing_PHASE.csv`
+    /// (`NAME_packing_PHASE_2.csv` for a second phase of the same kind, and so on). Default
+    /// false.
+    #[serde(default)]
+    pub packing_phases: bool,
     /// Number of layers along the die axis for the stress fields. Default 8.
     #[serde(default = "default_layers")]
     pub layers: usize,
@@ -475,6 +485,8 @@ impl Default for Record {
             mcap: false,
             csv: true,
             plots: true,
+            packing: false,
+            packing_phases: false,
             layers: default_layers(),
             rings: default_rings(),
             checkpoint_every: default_checkpoint(),
@@ -483,16 +495,9 @@ impl Default for Record {
 }
 
 impl Phase {
-    /// Lower-case phase name, as in recordings.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Phase::Filling { .. } => "filling",
-            Phase::Compaction(_) => "compaction",
-            Phase::Heating(_) => "heating",
-            Phase::Sintering(_) => "sintering",
-            Phase::Cooling(_) => "cooling",
-            Phase::Unloading(_) => "unloading",
-        }
+    /// The phase kind (its lower-case name is the one recordings use).
+    pub fn kind(&self) -> crate::phases::ProcessPhase {
+        crate::phases::ProcessPhase::of(self)
     }
     /// The phase's common settings (`None` for `Filling`).
     pub fn spec(&self) -> Option<&PhaseSpec> {

@@ -5,6 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sinterdem::config::{LoadedPipeline, default_pipeline, load_pipeline};
 use sinterdem::error::Error;
 use sinterdem::forces::PairKernel;
+use sinterdem::phases::ProcessPhase;
 use sinterdem::run::{RunOptions, check_report, run_pipeline_partial, summary_table};
 use sinterdem::sim::{PhaseSummary, Progress};
 use std::io::IsTerminal;
@@ -132,9 +133,9 @@ struct Bar {
 }
 
 impl Progress for Bar {
-    fn update(&mut self, phase: &str, time: f64, done: u64, total: u64) {
+    fn update(&mut self, phase: ProcessPhase, time: f64, done: u64, total: u64) {
         if let Some(b) = &self.bar {
-            if phase == "filling" {
+            if !phase.is_timed() {
                 b.set_message(format!("filling (settling), step {done}"));
             } else {
                 b.set_length(total);

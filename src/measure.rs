@@ -7,7 +7,7 @@ use crate::math::{Mat3, Vec3};
 use crate::neighbour::{ContactList, Space};
 use bevy_ecs::prelude::*;
 
-/// One `/process` sample (SPEC §4), SI units, tension positive.
+/// One `/process` sample (`docs/model.md`, Recordings), SI units, tension positive.
 #[derive(Resource, Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     /// Process time, s.
@@ -15,11 +15,7 @@ pub struct Sample {
     /// Step.
     pub step: u64,
     /// Lower-case phase name.
-    #[serde(
-        serialize_with = "crate::checkpoint::static_name::serialize",
-        deserialize_with = "crate::checkpoint::static_name::deserialize"
-    )]
-    pub phase: crate::checkpoint::StaticName,
+    pub phase: crate::phases::ProcessPhase,
     /// Temperature, K.
     pub temperature: f64,
     /// Applied pressure, Pa.
@@ -50,6 +46,9 @@ pub struct Sample {
     pub max_relative_overlap: f64,
     /// Stress, density and coordination fields over layers and rings.
     pub fields: Fields,
+    /// What plugins measured at this sample, by column name, in the order they added it
+    /// (see [`crate::record`]); empty without such plugins.
+    pub extra: Vec<(String, f64)>,
 }
 
 /// One cell of a stress field: a layer (slab along z) or a ring (equal-area annulus of the die).

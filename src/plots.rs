@@ -293,10 +293,10 @@ fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> Result<(), String> {
 /// Phase intervals in minutes from the samples (consecutive samples of one phase).
 fn phase_bands(samples: &[Sample]) -> Vec<(String, f64, f64)> {
     let mut out: Vec<(String, f64, f64)> = Vec::new();
-    for s in samples.iter().filter(|s| s.phase != "filling") {
+    for s in samples.iter().filter(|s| s.phase.is_timed()) {
         let t = s.time / 60.0;
         match out.last_mut() {
-            Some(last) if last.0 == s.phase => last.2 = t,
+            Some(last) if last.0 == s.phase.name() => last.2 = t,
             _ => {
                 let start = out.last().map_or(0.0, |l| l.2);
                 out.push((s.phase.to_string(), start, t));
@@ -512,4 +512,60 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
         }
     }
     Ok(files)
+}
+
+/// The run's plots as a recorder plugin: it keeps every sample and writes the plots when the
+/// run ends (a failure to write them is a warning, never a failed run). The files written are
+/// in [`PlotRecorder::files`] afterwards.
+pub struct PlotsPlugin {
+    /// Output directory.
+    pub dir: PathBuf,
+    /// Pipeline name (the file stem).
+    pub name: String,
+}
+
+/// The samples the plots are drawn from, and the files written.
+#[derive(bevy_ecs::prelude::Resource, Debug, Clone, Default)]
+pub struct PlotRecorder {
+    /// Output directory.
+    pub dir: PathBuf,
+    /// Pipeline name.
+    pub name: String,
+    /// Every sample so far.
+    pub samples: Vec<Sample>,
+    /// Files written at the end of the run.
+    pub files: Vec<PathBuf>,
+}
+
+impl bevy_app::Plugin for PlotsPlugin {
+    fn build(&self, app: &mut bevy_app::App) {
+        use bevy_ecs::prelude::*;
+        app.insert_resource(PlotRecorder {
+            dir: self.dir.clone(),
+            name: self.name.clone(),
+            ..Default::default()
+        });
+        app.add_systems(
+            crate::record::Record,
+            plot_tick.in_set(crate::record::RecordSet::Write),
+        );
+    }
+}
+
+fn plot_tick(
+    mut rec: bevy_ecs::prelude::ResMut<PlotRecorder>,
+    tick: bevy_ecs::prelude::Res<crate::record::RecordTick>,
+    sample: bevy_ecs::prelude::Res<Sample>,
+) {
+    use crate::record::RecordEvent;
+    match tick.0 {
+        RecordEvent::Sample { .. } => rec.samples.push(sample.clone()),
+        RecordEvent::Finished if !rec.samples.is_empty() => {
+            match write_run_plots(&rec.dir, &rec.name, &rec.samples) {
+                Ok(files) => rec.files = files,
+                Err(e) => eprintln!("warning: the plots were not written: {e}"),
+            }
+        }
+        _ => {}
+    }
 }

@@ -20,12 +20,8 @@ pub enum StepMode {
 pub struct ActivePhase {
     /// Index in the pipeline's `phases`.
     pub index: usize,
-    /// Lower-case name.
-    #[serde(
-        serialize_with = "crate::checkpoint::static_name::serialize",
-        deserialize_with = "crate::checkpoint::static_name::deserialize"
-    )]
-    pub name: crate::checkpoint::StaticName,
+    /// The phase kind.
+    pub name: crate::phases::ProcessPhase,
     /// Process time at the phase's start, s.
     pub start_time: f64,
     /// Duration, s (0 for an evaluation; for filling, the settling budget).

@@ -54,7 +54,7 @@ pub fn write_report(
             plan.mass_scaling,
             plan.duration,
             plan.steps,
-            if plan.name == "filling" {
+            if !plan.name.is_timed() {
                 " (budget)"
             } else {
                 ""

@@ -2,7 +2,7 @@
 
 use crate::config::LoadedPipeline;
 use crate::error::{Error, InputError};
-use crate::record::Recorder;
+use crate::record::RecorderPlugin;
 use crate::record::csv::CsvRecorder;
 use crate::sim::{PhaseSummary, Progress, RunSummary, Simulation, cadence_warnings};
 use crate::units::{duration, mpa, um};
@@ -25,11 +25,10 @@ pub fn checkpoint_path(loaded: &LoadedPipeline, out_dir: &Path) -> PathBuf {
     out_dir.join(format!("{}.checkpoint", loaded.pipeline.name))
 }
 
-/// Open the recorders the pipeline asks for, in `out_dir`.
-pub fn open_recorders(
-    loaded: &LoadedPipeline,
-    out_dir: &Path,
-) -> Result<Vec<Box<dyn Recorder>>, Error> {
+/// Add the recorder plugins the pipeline asks for to `sim`, writing into `out_dir`: MCAP,
+/// Rerun, CSV, packings and plots (see [`crate::record`]); a recorder that is off is not added.
+pub fn add_recorders(sim: &mut Simulation, out_dir: &Path) -> Result<(), Error> {
+    let loaded = sim.loaded().clone();
     let p = &loaded.pipeline;
     std::fs::create_dir_all(out_dir).map_err(|e| {
         InputError::new(
@@ -40,7 +39,6 @@ pub fn open_recorders(
             format!("cannot create the output directory: {e}"),
         )
     })?;
-    let mut out: Vec<Box<dyn Recorder>> = Vec::new();
     let cannot = |path: &Path, e: std::io::Error| {
         InputError::new(path, 0, 0, "--out", format!("cannot write: {e}"))
     };
@@ -50,7 +48,7 @@ pub fn open_recorders(
             let path = out_dir.join(format!("{}.mcap", p.name));
             let sink =
                 crate::record::mcap::McapSink::create(&path).map_err(|e| cannot(&path, e))?;
-            out.push(Box::new(sink));
+            sim.add_plugins(RecorderPlugin::new(sink));
         }
         #[cfg(not(feature = "mcap"))]
         eprintln!("note: this build has no MCAP recorder (feature `mcap`); skipping NAME.mcap");
@@ -70,7 +68,7 @@ pub fn open_recorders(
             };
             let sink = crate::record::rerun::RerunSink::create(&path, &p.name, reference, die)
                 .map_err(|e| cannot(&path, e))?;
-            out.push(Box::new(sink));
+            sim.add_plugins(RecorderPlugin::new(sink));
         }
         #[cfg(not(feature = "rerun"))]
         eprintln!("note: this build has no Rerun recorder (feature `rerun`); skipping NAME.rrd");
@@ -78,9 +76,23 @@ pub fn open_recorders(
     if p.record.csv {
         let path = out_dir.join(format!("{}.csv", p.name));
         let csv = CsvRecorder::create(&path).map_err(|e| cannot(&path, e))?;
-        out.push(Box::new(csv));
+        sim.add_plugins(RecorderPlugin::new(csv));
     }
-    Ok(out)
+    if p.record.packing {
+        sim.add_plugins(crate::record::packing::PackingPlugin {
+            dir: out_dir.to_path_buf(),
+            name: p.name.clone(),
+            each_phase: p.record.packing_phases,
+        });
+    }
+    #[cfg(feature = "plots")]
+    if p.record.plots {
+        sim.add_plugins(crate::plots::PlotsPlugin {
+            dir: out_dir.to_path_buf(),
+            name: p.name.clone(),
+        });
+    }
+    Ok(())
 }
 
 /// Build and run a pipeline, writing its recordings to `opts.out_dir`.
@@ -112,27 +124,21 @@ pub fn run_pipeline_partial(
     {
         return (RunSummary::default(), Some(e.into()));
     }
-    let mut recorders = match open_recorders(loaded, &opts.out_dir) {
-        Ok(r) => r,
-        Err(e) => return (RunSummary::default(), Some(e)),
-    };
+    if let Err(e) = add_recorders(&mut sim, &opts.out_dir) {
+        return (RunSummary::default(), Some(e));
+    }
     sim.interrupt = interrupt;
     sim.checkpoint_path = Some(checkpoint_path(loaded, &opts.out_dir));
-    let (summary, error) = match sim.run(&mut recorders, progress) {
+    let (summary, error) = match sim.run(progress) {
         Ok(s) => (s, None),
         Err(e) => (sim.summary.clone(), Some(e)),
     };
-    drop(recorders);
     // plots and report: a problem here is a warning, never a failed run
     #[cfg_attr(not(feature = "plots"), allow(unused_mut))]
     let mut plots = Vec::new();
     #[cfg(feature = "plots")]
-    if loaded.pipeline.record.plots && !summary.samples.is_empty() {
-        match crate::plots::write_run_plots(&opts.out_dir, &loaded.pipeline.name, &summary.samples)
-        {
-            Ok(files) => plots = files,
-            Err(e) => eprintln!("warning: the plots were not written: {e}"),
-        }
+    if let Some(rec) = sim.app.world().get_resource::<crate::plots::PlotRecorder>() {
+        plots = rec.files.clone();
     }
     let n = sim.particle_count();
     let msg = error.as_ref().map(|e| e.to_string());
@@ -223,13 +229,13 @@ pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
             plan.mass_scaling,
             duration(plan.duration),
             plan.steps,
-            if plan.name == "filling" {
+            if !plan.name.is_timed() {
                 " (budget)"
             } else {
                 ""
             }
         );
-        if plan.name == "filling" {
+        if !plan.name.is_timed() {
             fill += plan.steps;
         } else {
             timed += plan.steps;

@@ -744,7 +744,11 @@ where
 
 fn advance_clock(mut process: ResMut<Process>) {
     let dt = process.dt;
-    if process.phase.as_ref().is_some_and(|p| p.name == "filling") {
+    if process
+        .phase
+        .as_ref()
+        .is_some_and(|p| p.name == crate::phases::ProcessPhase::Filling)
+    {
         process.filling_time += dt;
     } else {
         process.time += dt;
@@ -809,7 +813,10 @@ fn measure(
     *sample = Sample {
         time: process.time,
         step: process.step,
-        phase: process.phase.as_ref().map_or("setup", |p| p.name),
+        phase: process
+            .phase
+            .as_ref()
+            .map_or(crate::phases::ProcessPhase::Setup, |p| p.name),
         temperature: process.temperature,
         pressure: process.pressure,
         punch_stress,
@@ -828,6 +835,7 @@ fn measure(
             .max_relative_overlap
             .max(tally.walls.max_relative_overlap),
         fields: fields(field_geometry, info.fields.0, info.fields.1, &bodies, &res),
+        extra: Vec::new(),
     };
 }
 

@@ -18,19 +18,22 @@ fn load(name: &str) -> LoadedPipeline {
 
 fn run(loaded: &LoadedPipeline) -> (Simulation, RunSummary) {
     let mut sim = Simulation::new(loaded).unwrap();
-    let summary = sim.run(&mut [], &mut ()).unwrap();
+    let summary = sim.run(&mut ()).unwrap();
     (sim, summary)
 }
 
 fn phase_samples<'a>(s: &'a RunSummary, phase: &str) -> Vec<&'a Sample> {
-    s.samples.iter().filter(|x| x.phase == phase).collect()
+    s.samples
+        .iter()
+        .filter(|x| x.phase.name() == phase)
+        .collect()
 }
 
 #[test]
 fn punch_stress_matches_applied_pressure_at_hold_and_particles_stay_in_the_die() {
     let (mut sim, summary) = run(&load("small_die.ron"));
     let hold = &summary.phases[2];
-    assert_eq!(hold.name, "compaction");
+    assert_eq!(hold.name.name(), "compaction");
     let s = &hold.last;
     assert!(
         (s.punch_stress / 30e6 - 1.0).abs() < 0.01,
@@ -57,7 +60,7 @@ fn punch_stress_matches_applied_pressure_at_hold_and_particles_stay_in_the_die()
     let hold: Vec<_> = summary
         .samples
         .iter()
-        .filter(|x| x.phase == "compaction" && x.time > hold_start)
+        .filter(|x| x.phase.name() == "compaction" && x.time > hold_start)
         .collect();
     let (first, last) = (hold.first().unwrap(), hold.last().unwrap());
     assert!(
@@ -117,7 +120,7 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
     let mut sim = Simulation::new(&loaded).unwrap();
     // the run starts below the sintering onset (the law choice itself is checked below)
     let mut below = 0;
-    let summary = sim.run(&mut [], &mut ()).unwrap();
+    let summary = sim.run(&mut ()).unwrap();
     for s in &summary.samples {
         if s.temperature < loaded.pipeline.material.sintering_onset {
             below += 1;

@@ -10,7 +10,7 @@ fn run(file: &str, overrides: &[&str]) -> Result<sinterdem::sim::RunSummary, sin
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = load_pipeline(&path, &o).map_err(sinterdem::Error::from)?;
     let mut sim = Simulation::new(&loaded)?;
-    sim.run(&mut [], &mut ())
+    sim.run(&mut ())
 }
 
 fn finite(s: &sinterdem::sim::RunSummary) -> bool {
@@ -171,7 +171,7 @@ fn a_short_hold_with_far_less_mass_scaling_than_the_heating_stays_at_the_pressur
     let hold: Vec<_> = s
         .samples
         .iter()
-        .filter(|x| x.phase == "sintering")
+        .filter(|x| x.phase.name() == "sintering")
         .collect();
     assert!(hold.len() >= 30, "{} samples in the hold", hold.len());
     for x in &hold {

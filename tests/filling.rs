@@ -21,7 +21,7 @@ fn contract_box() -> Simulation {
 #[test]
 fn contract_reaches_the_target_density_in_a_periodic_box() {
     let mut sim = contract_box();
-    let summary = sim.run(&mut [], &mut ()).unwrap();
+    let summary = sim.run(&mut ()).unwrap();
     let s = &summary.phases[0].last;
     assert!(
         (s.relative_density - 0.6).abs() < 1e-9,
@@ -49,7 +49,7 @@ fn contract_and_pour_fill_the_die() {
         )
         .unwrap();
         let mut sim = Simulation::new(&loaded).unwrap();
-        let summary = sim.run(&mut [], &mut ()).unwrap();
+        let summary = sim.run(&mut ()).unwrap();
         let s = &summary.phases[0].last;
         if check_target {
             assert!(

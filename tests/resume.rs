@@ -28,8 +28,14 @@ struct StopIn {
 }
 
 impl Progress for StopIn {
-    fn update(&mut self, phase: &str, _time: f64, done: u64, _total: u64) {
-        if phase == self.phase {
+    fn update(
+        &mut self,
+        phase: sinterdem::phases::ProcessPhase,
+        _time: f64,
+        done: u64,
+        _total: u64,
+    ) {
+        if phase.name() == self.phase {
             let first = *self.first.get_or_insert(done);
             if done >= first + self.after {
                 self.flag.store(2, Ordering::Relaxed);

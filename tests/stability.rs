@@ -196,7 +196,7 @@ fn run_steps(
     }
     sim.plans[0].steps = steps;
     sim.plans[0].duration = steps as f64 * sim.plans[0].dt;
-    let s = sim.run(&mut [], &mut ())?;
+    let s = sim.run(&mut ())?;
     Ok(s.phases[0].last.clone())
 }
 

@@ -57,7 +57,7 @@ fn both_averages_agree_to_round_off_in_a_die() {
     )
     .unwrap();
     let mut sim = Simulation::new(&loaded).unwrap();
-    let summary = sim.run(&mut [], &mut ()).unwrap();
+    let summary = sim.run(&mut ()).unwrap();
     for s in summary.samples.iter().filter(|s| s.contacts > 0) {
         assert!(
             rel_diff(&s.stress, &s.stress_by_particles) < 1e-12,
@@ -189,7 +189,7 @@ fn layer_and_ring_fields_average_back_to_the_specimen_value() {
     )
     .unwrap();
     let mut sim = Simulation::new(&loaded).unwrap();
-    let summary = sim.run(&mut [], &mut ()).unwrap();
+    let summary = sim.run(&mut ()).unwrap();
     let s = summary.samples.last().unwrap();
     assert_eq!((s.fields.layers.len(), s.fields.rings.len()), (5, 3));
     let volume = std::f64::consts::PI * 50e-6 * 50e-6 * s.height;
@@ -198,7 +198,7 @@ fn layer_and_ring_fields_average_back_to_the_specimen_value() {
     let loaded_sample = summary
         .samples
         .iter()
-        .rfind(|x| x.phase == "compaction")
+        .rfind(|x| x.phase.name() == "compaction")
         .unwrap();
     assert!(loaded_sample.fields.layers.iter().all(|c| c.axial() < 0.0));
 

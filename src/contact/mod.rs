@@ -33,6 +33,7 @@
 //! * A contact that forms at or above the onset starts as a neck of its current overlap (its
 //!   Maxwell spring starts at `k_n u`).
 
+pub mod entities;
 pub mod kelvin_voigt;
 pub mod sintering;
 
@@ -170,7 +171,7 @@ contact_laws! {
 }
 
 impl LawChoice {
-    /// The default rule (SPEC §1): sintering at or above the onset temperature, compaction below.
+    /// The default rule (`docs/model.md`): sintering at or above the onset temperature, compaction below.
     pub fn for_temperature(material: &Material, temperature: f64) -> Self {
         if temperature >= material.sintering_onset {
             LawChoice::Sintering

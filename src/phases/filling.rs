@@ -11,14 +11,15 @@
 //! off (so the packing sheds its gravity pre-stress); velocities are then zeroed and, after a pour, the top punch is placed
 //! just touching the highest particle. Its clock is its own: process time stays at 0.
 
-use super::ProcessPhase;
+use super::{PhaseCheck, PhaseClock, ProcessPhase};
 use crate::config::FillMethod;
 use crate::container::Walls;
 use crate::forces::SolverBodies;
 use crate::math::Vec3;
+use crate::measure::{kinetic_energy, sphere_volume};
 use crate::neighbour::{PeriodicSpace, VerletList};
 use crate::process::Process;
-use crate::step::{PhysicsStep, StepSet, advancing};
+use crate::step::{MaterialRes, PhysicsStep, SpecimenInfo, StepSet, advancing};
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_state::prelude::*;
@@ -44,11 +45,39 @@ pub struct FillingState {
     pub fall_time: f64,
 }
 
-/// Registers the deposition forces and the contracting walls, run only while filling.
+/// The fill's time scales from the material and the particles (see the module's doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FillScales {
+    /// Terminal speed v_t = 0.02 r_min / t_n, m/s.
+    pub terminal_speed: f64,
+    /// Contact period t_n = √(m_max S / k_n), s.
+    pub contact_period: f64,
+}
+
+impl FillScales {
+    /// The scales for radii `r_min`..`r_max` of a material of `density` and `stiffness` at
+    /// mass scaling `mass_scaling`.
+    pub fn new(r_min: f64, r_max: f64, density: f64, stiffness: f64, mass_scaling: f64) -> Self {
+        let m_max = density * sphere_volume(r_max);
+        let t_n = (m_max * mass_scaling / stiffness).sqrt();
+        FillScales {
+            terminal_speed: 0.02 * r_min / t_n,
+            contact_period: t_n,
+        }
+    }
+}
+
+/// Steps between two settling tests.
+pub const SETTLE_TEST_EVERY: u64 = 200;
+
+/// Registers the fill's set-up, its deposition forces and contracting walls, and its end
+/// condition, run only while filling.
 pub struct FillingPlugin;
 
 impl Plugin for FillingPlugin {
     fn build(&self, app: &mut App) {
+        app.add_systems(OnEnter(ProcessPhase::Filling), begin_filling);
+        app.add_systems(PhaseCheck, settling.run_if(in_state(ProcessPhase::Filling)));
         app.add_systems(
             PhysicsStep,
             (
@@ -62,6 +91,124 @@ impl Plugin for FillingPlugin {
                     .in_set(StepSet::Control),
             ),
         );
+    }
+}
+
+/// On entering the fill: its time scales, drag, deposition gravity and wall targets, at the
+/// phase's mass scaling.
+fn begin_filling(
+    mut commands: Commands,
+    material: Res<MaterialRes>,
+    info: Res<SpecimenInfo>,
+    walls: Res<Walls>,
+    process: Res<Process>,
+    settings: Res<super::PhaseSettings>,
+    radii: Query<&crate::components::Radius>,
+) {
+    let crate::config::Phase::Filling { method, .. } = &settings.0 else {
+        return;
+    };
+    let method = *method;
+    let r_min = radii.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+    let r_max = radii.iter().map(|r| r.0).fold(0.0, f64::max);
+    let m = &material.0;
+    let v_t = FillScales::new(
+        r_min,
+        r_max,
+        m.density,
+        m.contact_stiffness,
+        process.mass_scaling,
+    )
+    .terminal_speed;
+    let (height, target) = match (&*walls, method) {
+        (Walls::Die(d), FillMethod::Contract { target_density }) => (
+            d.geometry.top,
+            Vec3::new(0.0, 0.0, info.solid_volume / (d.area() * target_density)),
+        ),
+        (Walls::Die(d), FillMethod::Pour) => (d.geometry.top, Vec3::zeros()),
+        (Walls::Periodic(b), FillMethod::Contract { target_density }) => {
+            let phi = info.solid_volume / (b.size.x * b.size.y * b.size.z);
+            (b.size.max(), b.size * (phi / target_density).cbrt())
+        }
+        _ => (r_max, Vec3::zeros()),
+    };
+    let drag = 20.0 * v_t / height;
+    commands.insert_resource(FillingState {
+        method,
+        terminal_speed: v_t,
+        drag,
+        gravity: drag * v_t,
+        target,
+        walls_done: matches!(method, FillMethod::Pour),
+        relaxing: false,
+        fall_time: height / v_t,
+    });
+}
+
+/// The fill's end condition, every [`SETTLE_TEST_EVERY`] steps: once the walls are done and
+/// the particles have had the fall time, a kinetic energy below 10⁻⁴ of `½ M v_t²` switches the
+/// deposition gravity off (the top punch is raised above the highest particle if it is lower)
+/// and, the next time, ends the fill. A fill out of its step budget ends too, with a warning.
+/// At its end the packing is put at rest and, after a pour, the top punch just touches it.
+fn settling(
+    mut clock: ResMut<PhaseClock>,
+    mut fill: ResMut<FillingState>,
+    mut walls: ResMut<Walls>,
+    mut bodies: ResMut<SolverBodies>,
+    mut verlet: ResMut<VerletList>,
+    process: Res<Process>,
+) {
+    let mut settled = false;
+    if clock.steps.is_multiple_of(SETTLE_TEST_EVERY) && clock.steps > 0 {
+        let ke = kinetic_energy(&bodies, process.mass_scaling);
+        let total_m: f64 = bodies.m.iter().sum::<f64>() * process.mass_scaling;
+        let scale = 0.5 * total_m * fill.terminal_speed * fill.terminal_speed;
+        if fill.walls_done && process.filling_time > fill.fall_time && ke < 1e-4 * scale {
+            if fill.relaxing {
+                settled = true;
+            } else {
+                // deposited: switch the deposition gravity off and let the packing relax its
+                // gravity pre-stress before it counts as settled
+                fill.relaxing = true;
+                fill.gravity = 0.0;
+                let highest = bodies
+                    .x
+                    .iter()
+                    .zip(&bodies.r)
+                    .map(|(x, r)| x.z + r)
+                    .fold(0.0, f64::max);
+                if let Walls::Die(d) = &mut *walls {
+                    d.geometry.top = d.geometry.top.max(highest * 1.05);
+                }
+            }
+        }
+    }
+    if !settled && !clock.planned_steps_taken() {
+        return;
+    }
+    if !settled {
+        clock
+            .warnings
+            .push("the fill did not settle within its step budget".into());
+    }
+    clock.over = true;
+    // the settled packing at rest (edited like a hand edit: the Verlet list measures the
+    // displacements again before it trusts itself), the punch just touching it after a pour
+    for v in bodies.v.iter_mut() {
+        *v = Vec3::zeros();
+    }
+    verlet.moved = None;
+    let top = bodies
+        .x
+        .iter()
+        .zip(&bodies.r)
+        .map(|(x, r)| x.z + r)
+        .fold(0.0, f64::max);
+    if let Walls::Die(d) = &mut *walls {
+        if matches!(fill.method, FillMethod::Pour) {
+            d.geometry.top = top;
+        }
+        d.geometry.top_velocity = 0.0;
     }
 }
 

@@ -1,5 +1,6 @@
 //! Phases under the pressure-controlled top punch: compaction, heating, sintering, cooling,
-//! unloading. See [`PressingPlugin`].
+//! unloading. Each lasts its duration, over which temperature and pressure follow their linear
+//! profiles ([`crate::process`]). See [`PressingPlugin`].
 
 use super::ProcessPhase;
 use crate::container::{ServoInput, Walls};
@@ -30,6 +31,7 @@ pub fn pressing_phase(state: Option<Res<State<ProcessPhase>>>) -> bool {
 
 impl Plugin for PressingPlugin {
     fn build(&self, app: &mut App) {
+        app.add_systems(super::PhaseCheck, duration_reached.run_if(pressing_phase));
         app.add_systems(
             PhysicsStep,
             punch_servo
@@ -39,6 +41,13 @@ impl Plugin for PressingPlugin {
                 .after(crate::phases::filling::contract_walls)
                 .in_set(StepSet::Control),
         );
+    }
+}
+
+/// A pressing phase ends when its duration is reached: the plan's steps are taken.
+fn duration_reached(mut clock: ResMut<super::PhaseClock>) {
+    if clock.planned_steps_taken() {
+        clock.over = true;
     }
 }
 

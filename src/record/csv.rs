@@ -7,7 +7,8 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-/// Column names, in order (SPEC §4, plus the eq. 24 tensor, axial/radial stresses and energies).
+/// Column names, in order (the `/process` fields of `docs/model.md`, Recordings, plus the eq. 24
+/// tensor's diagonal, the axial and radial stresses and the energies).
 pub const COLUMNS: &[&str] = &[
     "time",
     "step",
@@ -44,10 +45,13 @@ pub const COLUMNS: &[&str] = &[
 
 /// Writes the CSV file. The header is written with the first sample, since the field columns
 /// (`layer{k}_…` from the bottom, `ring{j}_…` from the axis, 0-based; each `_axial`, `_radial`,
-/// `_density`, `_coordination`) depend on the container and the `record` settings.
+/// `_density`, `_coordination`) depend on the container and the `record` settings, and the
+/// columns plugins add ([`Sample::extra`]) come last, named as the first sample names them (a
+/// later sample without one of them leaves its cell empty).
 pub struct CsvRecorder {
     out: BufWriter<File>,
     header_written: bool,
+    extra: Vec<String>,
 }
 
 impl CsvRecorder {
@@ -57,6 +61,7 @@ impl CsvRecorder {
         Ok(CsvRecorder {
             out,
             header_written: false,
+            extra: Vec::new(),
         })
     }
 
@@ -70,6 +75,8 @@ impl CsvRecorder {
                     }
                 }
             }
+            self.extra = s.extra.iter().map(|(name, _)| name.clone()).collect();
+            cols.extend(self.extra.iter().cloned());
         }
         writeln!(self.out, "{}", cols.join(","))?;
         self.header_written = true;
@@ -111,15 +118,30 @@ pub fn row(s: &Sample) -> String {
     cells.join(",")
 }
 
-impl Recorder for CsvRecorder {
-    fn phase_started(&mut self, _name: &str, _time: f64, _step: u64) -> io::Result<()> {
-        Ok(())
+/// The cells of the columns `names` that plugins added, from `s`'s [`Sample::extra`] (empty
+/// where it has none of that name).
+fn extra_cells(s: &Sample, names: &[String]) -> String {
+    let mut out = String::new();
+    for name in names {
+        out.push(',');
+        if let Some((_, v)) = s.extra.iter().find(|(n, _)| n == name) {
+            out.push_str(&v.to_string());
+        }
     }
+    out
+}
+
+impl Recorder for CsvRecorder {
     fn process(&mut self, sample: &Sample) -> io::Result<()> {
         if !self.header_written {
             self.write_header(Some(sample))?;
         }
-        writeln!(self.out, "{}", row(sample))?;
+        writeln!(
+            self.out,
+            "{}{}",
+            row(sample),
+            extra_cells(sample, &self.extra)
+        )?;
         self.out.flush()
     }
     fn finish(&mut self) -> io::Result<()> {

@@ -3,6 +3,7 @@
 use super::{ParticleSnapshot, Recorder};
 use crate::math::row_major;
 use crate::measure::{FieldCell, Sample};
+use crate::phases::ProcessPhase;
 use sinterdem_mcap::McapRecorder;
 use sinterdem_mcap::serde_json::{Value, json};
 use std::io;
@@ -43,7 +44,7 @@ fn cells(c: &[FieldCell]) -> Value {
     )
 }
 
-/// The `/process` message of a sample (SPEC §4).
+/// The `/process` message of a sample (`docs/model.md`, Recordings).
 pub fn process_json(s: &Sample) -> Value {
     json!({
         "time": s.time,
@@ -68,8 +69,9 @@ pub fn process_json(s: &Sample) -> Value {
 }
 
 impl Recorder for McapSink {
-    fn phase_started(&mut self, name: &str, time: f64, step: u64) -> io::Result<()> {
-        self.rec()?.phase(name, time, step).map_err(io_err)
+    const SNAPSHOTS: bool = true;
+    fn phase_started(&mut self, phase: ProcessPhase, time: f64, step: u64) -> io::Result<()> {
+        self.rec()?.phase(phase.name(), time, step).map_err(io_err)
     }
     fn process(&mut self, sample: &Sample) -> io::Result<()> {
         let v = process_json(sample);

@@ -3,6 +3,7 @@
 use super::{ParticleSnapshot, Recorder};
 use crate::math::row_major;
 use crate::measure::Sample;
+use crate::phases::ProcessPhase;
 use sinterdem_rerun::RerunRecorder;
 use std::io;
 use std::path::Path;
@@ -46,7 +47,8 @@ impl RerunSink {
 }
 
 impl Recorder for RerunSink {
-    fn phase_started(&mut self, name: &str, time: f64, step: u64) -> io::Result<()> {
+    const SNAPSHOTS: bool = true;
+    fn phase_started(&mut self, name: ProcessPhase, time: f64, step: u64) -> io::Result<()> {
         let r = self.rec()?;
         r.set_time(step, time);
         r.phase(&format!("{name} starts at {time:.1} s (step {step})"))
