@@ -61,7 +61,7 @@ impl Plugin for ContactEntitiesPlugin {
             Record,
             mirror_contacts
                 .run_if(live_sample)
-                .in_set(RecordSet::Measure),
+                .in_set(RecordSet::Mirror),
         );
     }
 }

@@ -12,10 +12,11 @@
 //! A recorder that is off is not added, so it has no systems. A tick is one [`RecordEvent`] in
 //! the [`RecordTick`] resource; the schedule runs its sets in order:
 //!
-//! 1. [`RecordSet::Measure`] — what a live sample adds: the contacts mirrored as entities
-//!    ([`crate::contact::entities`]), the particle snapshot, and any column a plugin measures
-//!    into [`Sample::extra`] (run such systems with [`live_sample`]).
-//! 2. [`RecordSet::Write`] — every recorder writes what the tick carries.
+//! 1. [`RecordSet::Mirror`] — on a live sample, the contacts mirrored as entities
+//!    ([`crate::contact::entities`]) and, when due, the particle snapshot.
+//! 2. [`RecordSet::Measure`] — any column a plugin measures into [`Sample::extra`] from the
+//!    world (run such systems with [`live_sample`]).
+//! 3. [`RecordSet::Write`] — every recorder writes what the tick carries.
 //!
 //! A recorder sees the world like any other system: the [`Sample`] resource, the particle
 //! components and the contacts' entities. A failed write is kept in [`RecordErrors`], which the
@@ -48,7 +49,9 @@ pub struct Record;
 /// The stages of a record tick, in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum RecordSet {
-    /// Measure what a live sample adds (contacts as entities, snapshot, extra columns).
+    /// Mirror the solver's state into the ECS: contacts as entities, the particle snapshot.
+    Mirror,
+    /// Measure what a live sample adds ([`Sample::extra`] columns), from the mirrored state.
     Measure,
     /// Write the tick to every recorder.
     Write,
@@ -182,7 +185,10 @@ impl Plugin for RecordPlugin {
         let mut schedule = Schedule::new(Record);
         schedule.set_executor(SingleThreadedExecutor::new());
         app.add_schedule(schedule);
-        app.configure_sets(Record, RecordSet::Write.after(RecordSet::Measure));
+        app.configure_sets(
+            Record,
+            (RecordSet::Mirror, RecordSet::Measure, RecordSet::Write).chain(),
+        );
         app.insert_resource(RecordTick(RecordEvent::Finished))
             .init_resource::<RecordErrors>();
         app.add_plugins(crate::contact::entities::ContactEntitiesPlugin);
@@ -263,7 +269,7 @@ impl Plugin for SnapshotPlugin {
             Record,
             gather_snapshot
                 .run_if(snapshot_due)
-                .in_set(RecordSet::Measure),
+                .in_set(RecordSet::Mirror),
         );
     }
 }
