@@ -163,7 +163,7 @@ fn skipped_work(c: &mut Criterion) {
         *x -= Vec3::new(0.5 * side, 0.5 * side, 0.0);
     }
     let mut scratch = Vec::new();
-    // every particle visited (as the pass did before session 18), then the particles within the
+    // every particle visited, then the particles within the
     // Verlet skin of a wall (as a run's pass visits them)
     let all: Vec<u32> = (0..shifted.x.len() as u32).collect();
     c.bench_function("die wall pass: 1751 particles", |b| {

@@ -6,9 +6,8 @@ processes, the same steps) for a while; the two-thread run prints the core-to-co
 timed (`bench::core_round_trip`). Prints every round, then the speed-ups grouped by round trip:
 on this project's VMs the host keeps the two virtual cores near each other (about 100 ns) or far
 apart (400-500 ns) for minutes at a time, and that decides whether two threads give 1.9x or
-about 1.72x (1.5x before session 22, 1.66x before session 23). Far apart each core keeps its full
-speed; the data the two threads pass each other costs more (docs/performance.md, Threads,
-sessions 19, 21, 22 and 23).
+about 1.72x at 10^4 particles. Far apart each core keeps its full speed; the data the two
+threads pass each other costs more (docs/performance.md, Threads).
 
     python3 scripts/thread_rounds.py [--minutes 10] [--n 10000] [--steps 1600]
                                      [--binary target/release/sinterdem] [--csv FILE]

@@ -78,8 +78,8 @@ pub fn peak_memory() -> Option<u64> {
 ///
 /// The two-thread speed-up depends on it more than on anything in the code: on this
 /// project's VMs the host places the two virtual cores near each other (about 100 ns) or far
-/// apart (400–500 ns), for minutes at a time, and two threads then give about 1.9× or 1.5×
-/// at 10⁴ particles (`docs/performance.md`, Threads, session 19). Benchmarks print it beside
+/// apart (400–500 ns), for minutes at a time, and two threads then give about 1.9× or 1.7×
+/// at 10⁴ particles (`docs/performance.md`, Threads). Benchmarks print it beside
 /// a thread comparison so that a figure says which state the host was in.
 pub fn core_round_trip() -> Option<f64> {
     use std::sync::atomic::{AtomicU32, Ordering};

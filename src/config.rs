@@ -1,4 +1,4 @@
-//! The pipeline file format (SPEC §2): RON, SI units everywhere.
+//! The pipeline file format (`docs/model.md`, Pipeline files): RON, SI units everywhere.
 //!
 //! Every struct here is plain `serde` data; every field's doc states its unit and default.
 //! [`load_pipeline`] reads a file, applies `--set` overrides and validates the result, turning
@@ -609,7 +609,7 @@ pub fn parse_pipeline(
     Ok(loaded)
 }
 
-/// Semantic checks (SPEC §2): sizes and durations positive, temperatures above 0 K, ...
+/// Semantic checks (`docs/model.md`, Pipeline files): sizes and durations positive, temperatures above 0 K, ...
 fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     let p = &l.pipeline;
     let err = |field: &str, msg: String| -> InputError {

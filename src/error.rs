@@ -73,7 +73,7 @@ pub enum Error {
 }
 
 impl Error {
-    /// The process exit code (SPEC §3).
+    /// The process exit code (`docs/model.md`, Command line).
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) => 2,

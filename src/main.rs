@@ -1,4 +1,4 @@
-//! The `sinterdem` command line (SPEC §3).
+//! The `sinterdem` command line (`docs/model.md`, Command line).
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};

@@ -50,9 +50,9 @@ const EXPM1_TAYLOR: [f64; 12] = [
 /// The series Σ c_m r^m of [`EXPM1_TAYLOR`] (c_m the coefficient of r^m) by Estrin's scheme:
 /// pairs `c_2m + r c_2m+1`, then pairs of pairs with r², then with r⁴ and r⁸ (`splat` makes a
 /// coefficient a `T`). The terms stay independent until the last sums, so the longest chain is
-/// five dependent steps instead of Horner's eleven multiply–add pairs (session 17: the series
-/// was about a fifth of the NiAl run's thermal phases, where the four pairs' vector kernel
-/// waits on it). `fma(a, b, x)` is `a + x · b` without fusing and `mul` a product, for a
+/// five dependent steps instead of Horner's eleven multiply–add pairs (Horner's series was
+/// about a fifth of the NiAl run's thermal phases, where the four pairs' vector kernel waits
+/// on it). `fma(a, b, x)` is `a + x · b` without fusing and `mul` a product, for a
 /// scalar and for four lanes alike, so both give the same bits.
 #[inline(always)]
 fn estrin<T: Copy>(

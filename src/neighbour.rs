@@ -1526,8 +1526,8 @@ impl PairBlocks {
 
     /// The block size up to which the force loop keeps four blocks (from 4 · 4096 particles
     /// on): more blocks would only serve more than four threads, and each face between blocks
-    /// costs its cross pairs (session 17: four blocks instead of thirteen at 5·10⁴ made a step
-    /// 1.04–1.07× faster with one thread and 1.04–1.09× with two).
+    /// costs its cross pairs (four blocks instead of thirteen at 5·10⁴ make a step 1.04–1.07×
+    /// faster with one thread and 1.04–1.09× with two).
     pub const FOUR_UP_TO: usize = 12_500;
 
     /// Particles per block for `n` particles: one block below [`PairBlocks::SEVERAL_FROM`]
@@ -1536,8 +1536,8 @@ impl PairBlocks {
     /// sixteen of them (2·10⁵), and 1/16 of the particles from there (enough blocks to share
     /// among sixteen threads). A block's cross pairs cost a slot of 24 B and a second visit
     /// each, and are about a layer of particles' pairs at each of its two faces: thicker blocks
-    /// have fewer (session 16: blocks of 4096 instead of 1024 at 10⁴ made a step 1.06× faster
-    /// with one thread and two; two threads split at one moving row whatever the blocks,
+    /// have fewer (blocks of 4096 instead of 1024 at 10⁴ make a step 1.06× faster with one
+    /// thread and two; two threads split at one moving row whatever the blocks,
     /// `forces::owned_halves`).
     pub fn size_for(n: usize) -> usize {
         if n < Self::SEVERAL_FROM {

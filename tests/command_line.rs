@@ -1,4 +1,4 @@
-//! The command line (SPEC §3): exit codes, error messages naming file, line, column and field,
+//! The command line (`docs/model.md`, Command line): exit codes, error messages naming file, line, column and field,
 //! `check`, `--set`, and the cold-compaction pipeline's recorded output.
 
 mod common;

@@ -137,10 +137,10 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
             w[1].relative_density
         );
     }
-    // the worst sample of the hold depends on the packing's realization: over seeds 1–6 it
-    // was 0.5–1.5 % before session 21's changes at changes of the mass scaling and 1.0–2.7 %
-    // after (2.7 % is this pipeline's seed, five seconds into the hold); the bug they fixed
-    // swung it between 0.15 and 3.9 times the pressure (`extreme_scenes.rs`)
+    // the worst sample of the hold depends on the packing's realization: over seeds 1–6 it is
+    // 1.0–2.7 % (2.7 % is this pipeline's seed, five seconds into the hold); the bug of a
+    // lighter phase that scaled the velocities up swung it between 0.15 and 3.9 times the
+    // pressure (`extreme_scenes.rs`)
     for s in &hold {
         assert!(
             (s.punch_stress / 30e6 - 1.0).abs() < 0.03,

@@ -5,7 +5,7 @@ use super::{ContactLaw, ContactState, LawContext, PairGeometry, SpringDashpot};
 /// Kelvin–Voigt compaction law.
 ///
 /// `F = k_n (u − u_0) + c_n u̇` (eq. 3, 4, 7), clamped at zero so the total force is never
-/// attractive (eq. 6 as SPEC §1 reads it): the dashpot cannot pull separating spheres together.
+/// attractive (eq. 6 as `docs/model.md` reads it): the dashpot cannot pull separating spheres together.
 /// `c_n = ζ C_cr`, `C_cr = 2 √(m_i m_j k_n / (m_i + m_j))` (eq. 9, 10) with the scaled masses.
 /// `u_0` is the permanent overlap a contact kept from sintering (0 for a fresh contact).
 /// A bonded neck (see [`super::sintering`]) stays an elastic bond `F = k_n (u − u_0)` that

@@ -55,7 +55,7 @@ pub(super) unsafe fn row(p: *const Vec3, k: usize) -> __m256d {
 /// The rows `a[ia[l]] − b[ib[l]]` of four lanes: the components' differences, each the scalar
 /// path's subtraction. Two loads a pair and a transpose replace six element gathers, which
 /// made this kernel twice as slow as the scalar one on a host whose gathers are slow (the
-/// gather-data-sampling mitigation; docs/performance.md, session 8).
+/// gather-data-sampling mitigation).
 ///
 /// # Safety
 /// As [`row`], for every index.

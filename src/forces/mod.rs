@@ -160,7 +160,7 @@ impl PairKernel {
     /// this project's hosts so far; the ten-millisecond timing sees neither the lower clock
     /// that AVX-512 costs some processors over a whole run nor the host's swings of a few per
     /// cent, which made the start-up pick AVX-512 (about 25 % slower in the benchmark) or once
-    /// the scalar kernel (twice as slow) on session 10's and 11's hosts.
+    /// the scalar kernel (twice as slow) on some of this project's hosts.
     pub fn preferred(timings: &[(PairKernel, f64)]) -> Self {
         let fastest = timings.iter().min_by(|a, b| a.1.total_cmp(&b.1));
         let avx2 = timings.iter().find(|t| t.0 == PairKernel::Avx2);
@@ -174,8 +174,8 @@ impl PairKernel {
     /// Time every kernel this machine runs on a small packing (4096 spheres on a jittered
     /// lattice, about 3 contacts each, 16 blocks) in five interleaved rounds: seconds a pass
     /// of the pair loop in each kernel's quickest round. Which is fastest depends on the
-    /// processor and its microcode (AVX-512 may lower the clock; session 8's host ran AVX2
-    /// faster than AVX-512, session 7's the other way round). About 10 ms; a machine with one
+    /// processor and its microcode (AVX-512 may lower the clock: one of this project's hosts
+    /// ran AVX2 faster than AVX-512, another the other way round). About 10 ms; a machine with one
     /// kernel is not timed (0 s).
     pub fn time_kernels() -> Vec<(PairKernel, f64)> {
         let kernels = Self::available();

@@ -1,4 +1,4 @@
-//! Particle–wall contacts of the die (SPEC §1: the compaction law with the wall as a body of
+//! Particle–wall contacts of the die (`docs/model.md`, Walls: the compaction law with the wall as a body of
 //! infinite mass), and the list of the particles near a wall that the force pass visits.
 
 use super::SolverBodies;
@@ -31,7 +31,7 @@ pub struct DieGeometry {
 /// Visit every particle–wall contact of the die: `visit(i, wall, s, force_on_particle, u)`,
 /// where `s` is the vector from the centre to the contact point (for eq. 23) and `u` the
 /// overlap, m. Wall contacts always use
-/// the compaction law (SPEC §1) with the wall as a body of infinite mass.
+/// the compaction law (`docs/model.md`, Walls) with the wall as a body of infinite mass.
 #[inline]
 pub fn die_wall_contacts(
     die: &DieGeometry,

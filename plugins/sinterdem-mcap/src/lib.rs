@@ -1,4 +1,4 @@
-//! MCAP recordings of sinterdem runs (SPEC §4).
+//! MCAP recordings of sinterdem runs (the `sinterdem` repository's `docs/model.md`, Recordings).
 //!
 //! Topics:
 //! * `/process` — JSON (with a JSON schema), one message per `/process` sample;

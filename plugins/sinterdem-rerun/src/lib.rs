@@ -1,4 +1,4 @@
-//! Rerun (`.rrd`) recordings of sinterdem runs (SPEC §4), for the Rerun viewer 0.36.
+//! Rerun (`.rrd`) recordings of sinterdem runs (the `sinterdem` repository's `docs/model.md`, Recordings), for the Rerun viewer 0.36.
 //!
 //! Timelines `process_time` (seconds) and `step`; wall-clock `log_time` is disabled so the same
 //! run gives the same recording. Entities:
