@@ -88,6 +88,7 @@ fn kernels(c: &mut Criterion) {
                 Some(Vec3::repeat(side)),
                 &mut list,
                 true,
+                1,
             );
             black_box(list.pairs.len())
         })
@@ -105,7 +106,7 @@ fn skipped_work(c: &mut Criterion) {
     let mut list = ContactList::default();
     let mut verlet = VerletList::new(2.8e-6);
     let l = Vec3::repeat(side);
-    verlet.rebuild(&bodies.x, &bodies.r, &bodies.m, Some(l), &mut list, true);
+    verlet.rebuild(&bodies.x, &bodies.r, &bodies.m, Some(l), &mut list, true, 1);
     let m = material();
     let kv = KelvinVoigt::new(&LawContext {
         material: &m,
@@ -136,6 +137,7 @@ fn skipped_work(c: &mut Criterion) {
                 defer_cross: false,
                 kernel,
                 history: true,
+                threads: 1,
             };
             c.bench_function(
                 &format!("pair loop ({}, {kernel:?}): 1751 particles", L::NAME),
@@ -176,6 +178,7 @@ fn skipped_work(c: &mut Criterion) {
                 &mut f,
                 1.0,
                 &mut scratch,
+                1,
             ))
         })
     });
@@ -196,6 +199,7 @@ fn skipped_work(c: &mut Criterion) {
                 &mut f,
                 1.0,
                 &mut scratch,
+                1,
             ))
         })
     });
@@ -216,10 +220,9 @@ fn skipped_work(c: &mut Criterion) {
     );
 }
 
-/// Every benchmark on one thread (the global rayon pool has one per core, and from
+/// Every benchmark on one thread: each pass is given a thread count of 1 (from
 /// `PairBlocks::SPLIT_FROM` particles two would share the force loop and the wall pass).
 fn one_thread(c: &mut Criterion) {
-    let _one = sinterdem::workers::limit_threads(1);
     kernels(c);
     skipped_work(c);
 }

@@ -12,6 +12,7 @@
 use crate::config::{LoadedPipeline, parse_pipeline};
 use crate::error::Error;
 use crate::measure::Sample;
+use crate::params::Execution;
 use crate::sim::Simulation;
 use crate::step::StepSet;
 use std::fmt::Write as _;
@@ -181,9 +182,15 @@ fn timed_advance(sim: &mut Simulation, steps: u64) -> (f64, [f64; StepSet::COUNT
     (seconds, stages.seconds)
 }
 
-/// Time `steps` steps of the first phase after `warm` untimed ones.
-pub fn kernel(loaded: &LoadedPipeline, steps: u64, warm: u64) -> Result<KernelTiming, Error> {
+/// Time `steps` steps of the first phase after `warm` untimed ones, run as `execution` says.
+pub fn kernel(
+    loaded: &LoadedPipeline,
+    steps: u64,
+    warm: u64,
+    execution: Execution,
+) -> Result<KernelTiming, Error> {
     let mut sim = Simulation::new(loaded)?;
+    sim.set_execution(execution);
     let n = sim.particle_count();
     sim.begin_phase(0);
     sim.advance(warm);
@@ -259,14 +266,16 @@ pub fn quartiles(sorted: &[f64]) -> (f64, f64, f64) {
 /// with the second, …, then burst 2 with each. All counts advance the same simulation (its
 /// states are bitwise the same for any thread count), so each sees the same mix of packing
 /// states, and a machine whose speed drifts over seconds (a shared VM) slows every count alike.
-/// The counts share the current rayon pool (see [`crate::workers::limit_threads`]); a count
-/// above its size is refused.
+/// The counts share the current rayon pool (each burst's [`Execution::threads`] limits how
+/// many of its threads the steps use); a count above its size is refused. `kernel` forces the
+/// pair kernel (`None`: the fastest).
 pub fn kernel_interleaved(
     loaded: &LoadedPipeline,
     steps: u64,
     warm: u64,
     threads: &[usize],
     burst: u64,
+    kernel: Option<crate::forces::PairKernel>,
 ) -> Result<Vec<ThreadTiming>, Error> {
     let pool = rayon::current_num_threads();
     if let Some(&t) = threads.iter().find(|&&t| t == 0 || t > pool) {
@@ -280,6 +289,10 @@ pub fn kernel_interleaved(
         .into());
     }
     let mut sim = Simulation::new(loaded)?;
+    sim.set_execution(Execution {
+        kernel,
+        threads: threads.first().copied(),
+    });
     let n = sim.particle_count().max(1) as f64;
     sim.begin_phase(0);
     sim.advance(warm);
@@ -303,7 +316,10 @@ pub fn kernel_interleaved(
         let m = burst.min(steps - done);
         let mut first = 0.0;
         for (k, o) in out.iter_mut().enumerate() {
-            let _limit = crate::workers::limit_threads(o.threads);
+            sim.set_execution(Execution {
+                kernel,
+                threads: Some(o.threads),
+            });
             let (s, staged) = timed_advance(&mut sim, m);
             if k == 0 {
                 first = s;
@@ -394,6 +410,7 @@ pub fn vary(
     loaded: &LoadedPipeline,
     path: &str,
     values: &[String],
+    execution: Execution,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<VariantResult>, Error> {
     let mut out = Vec::new();
@@ -408,6 +425,7 @@ pub fn vary(
         let variant = parse_pipeline(&loaded.source, &loaded.path, &overrides)?;
         let t = Instant::now();
         let mut sim = Simulation::new(&variant)?;
+        sim.set_execution(execution);
         let n = sim.particle_count() as f64;
         // a variant that blows up is a result of the study, not the end of it
         let (summary, failure) = match sim.run(&mut ()) {

@@ -228,7 +228,7 @@ fn default_mass_scaling() -> MassScaling {
 ///
 /// `Auto(period_fraction: f)` picks, for each phase with a duration D, the largest S at which
 /// the specimen's lowest natural period (the axial mode of the die column, or across a periodic
-/// box; [`crate::container::PunchServo::axial_period`], ∝ √S) is `f·D`:
+/// box; [`crate::params::axial_period`], ∝ √S) is `f·D`:
 /// `S = max(1, (f D / T₁)²)` with `T₁` the period at S = 1. A quasi-static phase needs
 /// `f ≪ 1`; inertia errors scale as f². The fill's packing does not depend on S (its time
 /// scale follows the contact time, see `phases::filling`), so a `Filling` phase resolves

@@ -121,14 +121,9 @@ pub struct ServoInput {
 }
 
 impl PunchServo {
-    /// Constrained modulus of a random packing of linear springs, Pa.
-    fn modulus(z: f64, phi: f64, k: f64, r: f64) -> f64 {
-        3.0 * z * phi * k / (10.0 * std::f64::consts::PI * r)
-    }
-
     /// Servo time constant τ for a die of cross-section `area` and height `h`, s.
     pub fn time_constant(inp: &ServoInput, h: f64) -> f64 {
-        Self::axial_period(
+        crate::params::axial_period(
             inp.stiffness,
             inp.mean_radius,
             inp.density,
@@ -137,18 +132,10 @@ impl PunchServo {
         )
     }
 
-    /// Period `4H/c` of the lowest axial mode of a dense specimen of height `h` (m): contact
-    /// stiffness `k` (N/m), mean radius `r` (m), density `rho` (kg/m³), mass scaling `s`.
-    pub fn axial_period(k: f64, r: f64, rho: f64, s: f64, h: f64) -> f64 {
-        let m_dense = Self::modulus(6.0, 0.6, k, r);
-        let c = (m_dense / (0.6 * rho * s)).sqrt();
-        4.0 * h / c
-    }
-
     /// New punch velocity (m/s, positive up) for this step.
     pub fn velocity(&mut self, inp: &ServoInput, area: f64, h: f64) -> f64 {
         let phi = (inp.solid_volume / (area * h)).clamp(0.05, 0.95);
-        let modulus = Self::modulus(
+        let modulus = crate::params::packing_modulus(
             inp.coordination.max(0.5),
             phi,
             inp.stiffness,

@@ -32,6 +32,7 @@ pub mod interrupt;
 pub mod math;
 pub mod measure;
 pub mod neighbour;
+pub mod params;
 pub mod phases;
 #[cfg(feature = "plots")]
 pub mod plots;

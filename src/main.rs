@@ -186,7 +186,7 @@ fn main() -> ExitCode {
     default_sigpipe();
     fix_mmap_threshold();
     let cli = Cli::parse();
-    if let Err(e) = PairKernel::force(cli.kernel) {
+    if let Some(Err(e)) = cli.kernel.map(PairKernel::runnable) {
         eprintln!("error: --kernel: {e}");
         return ExitCode::from(2);
     }
@@ -238,6 +238,11 @@ fn kernel_steps(loaded: &LoadedPipeline, steps: Option<u64>) -> Result<u64, Erro
 }
 
 fn command(cli: Cli) -> ExitCode {
+    // the pool is as large as the thread count asked for: the steps use all of it
+    let execution = sinterdem::params::Execution {
+        kernel: cli.kernel,
+        threads: None,
+    };
     let command = cli.command.unwrap_or(Command::Run {
         file: None,
         out: PathBuf::from("recordings"),
@@ -274,6 +279,7 @@ fn command(cli: Cli) -> ExitCode {
                     out_dir: out.clone(),
                     quiet,
                     resume,
+                    execution,
                 },
                 interrupt,
                 &mut progress,
@@ -316,6 +322,7 @@ fn command(cli: Cli) -> ExitCode {
                         100,
                         &compare_threads,
                         50,
+                        cli.kernel,
                     )?;
                     let trip_after = sinterdem::bench::core_round_trip();
                     let first = timings[0].ns_per_particle_step;
@@ -368,7 +375,7 @@ fn command(cli: Cli) -> ExitCode {
                 }
                 None => {
                     let steps = kernel_steps(&loaded, steps)?;
-                    let t = sinterdem::bench::kernel(&loaded, steps, 100)?;
+                    let t = sinterdem::bench::kernel(&loaded, steps, 100, execution)?;
                     println!(
                         "{}: {} particles, {} steps in {:.3} s: {:.1} ns per particle-step ({} thread{}), {} contacts ({} candidate pairs), {} Verlet rebuilds, peak memory {} bytes per particle, pair kernel {}",
                         loaded.pipeline.name,
@@ -387,7 +394,7 @@ fn command(cli: Cli) -> ExitCode {
                         t.rebuilds,
                         t.bytes_per_particle
                             .map_or("?".to_string(), |b| format!("{b:.0}")),
-                        PairKernel::detect().name()
+                        execution.kernel().name()
                     );
                     println!("  time by stage: {}", t.stage_shares());
                     println!("  processor: {}", sinterdem::bench::processor());
@@ -426,7 +433,9 @@ fn command(cli: Cli) -> ExitCode {
                         .filter(|s| !s.is_empty())
                         .collect();
                     let results =
-                        sinterdem::bench::vary(&loaded, path, &values, &mut |m| eprintln!("{m}"))?;
+                        sinterdem::bench::vary(&loaded, path, &values, execution, &mut |m| {
+                            eprintln!("{m}")
+                        })?;
                     let default = sinterdem::ron_edit::value_at(&loaded.source, path);
                     print!("{}", sinterdem::bench::table(path, &results, default));
                     let files = sinterdem::bench::write(
@@ -448,7 +457,7 @@ fn command(cli: Cli) -> ExitCode {
         })(),
         Command::Check { file, set } => (|| {
             let loaded = load(&file, &set)?;
-            print!("{}", check_report(&loaded)?);
+            print!("{}", check_report(&loaded, execution)?);
             Ok(())
         })(),
     };

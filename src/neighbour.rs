@@ -137,9 +137,15 @@ pub struct ContactList {
 
 /// Whether some `x[i]` lies farther than `√limit` from `reference[i]` in `space` (monomorphised
 /// per space, so the per-particle test has no branch on the container).
-fn moved_beyond<S: Space>(space: &S, x: &[Vec3], reference: &[Vec3], limit: f64) -> bool {
+fn moved_beyond<S: Space>(
+    space: &S,
+    x: &[Vec3],
+    reference: &[Vec3],
+    limit: f64,
+    threads: usize,
+) -> bool {
     let moved = |(a, b): (&Vec3, &Vec3)| space.delta(b, a).norm_squared() > limit;
-    if crate::workers::threads() > 1 && x.len() >= PARALLEL_FROM {
+    if threads > 1 && x.len() >= PARALLEL_FROM {
         use rayon::prelude::*;
         x.par_iter().zip(reference).any(moved)
     } else {
@@ -830,8 +836,13 @@ impl VerletList {
 
     /// Whether some particle moved more than half the skin since the last build (through a
     /// periodic face, by its minimum image): from the displacement the last integration
-    /// measured, else by measuring it.
-    pub fn needs_rebuild(&self, x: &[Vec3], periodic: Option<&PeriodicSpace>) -> bool {
+    /// measured, else by measuring it (on `threads` threads).
+    pub fn needs_rebuild(
+        &self,
+        x: &[Vec3],
+        periodic: Option<&PeriodicSpace>,
+        threads: usize,
+    ) -> bool {
         if self.dirty || self.reference.len() != x.len() {
             return true;
         }
@@ -840,8 +851,8 @@ impl VerletList {
             return moved > limit;
         }
         match periodic {
-            Some(p) => moved_beyond(p, x, &self.reference, limit),
-            None => moved_beyond(&FreeSpace, x, &self.reference, limit),
+            Some(p) => moved_beyond(p, x, &self.reference, limit, threads),
+            None => moved_beyond(&FreeSpace, x, &self.reference, limit, threads),
         }
     }
 
@@ -873,8 +884,10 @@ impl VerletList {
     /// Rebuild the candidate pairs from positions `x`, radii `r` and masses `m`, carrying the
     /// history of surviving pairs over with `carry_history` (else every pair gets the default
     /// state, in a zeroed array that is never written: for a force loop that runs without it,
-    /// `crate::step::HistoryPolicy`).
-    /// `periodic` is the box size for a periodic container.
+    /// `crate::params::StepParams::history`).
+    /// `periodic` is the box size for a periodic container. The passes run on `threads`
+    /// threads; the list is the same for any count.
+    #[allow(clippy::too_many_arguments)]
     pub fn rebuild(
         &mut self,
         x: &[Vec3],
@@ -883,6 +896,7 @@ impl VerletList {
         periodic: Option<Vec3>,
         contacts: &mut ContactList,
         carry_history: bool,
+        threads: usize,
     ) {
         let n = x.len();
         self.builds += 1;
@@ -937,9 +951,9 @@ impl VerletList {
         // (the last list's: the same particles, the next split near it), so that a thread
         // writes the pairs it then computes
         let owned = contacts.blocks.split.row;
-        let split = if crate::workers::owns_halves(n) && (1..n).contains(&owned) {
+        let split = if crate::workers::owns_halves(threads, n) && (1..n).contains(&owned) {
             owned
-        } else if crate::workers::threads() > 1 && n >= PARALLEL_FROM {
+        } else if threads > 1 && n >= PARALLEL_FROM {
             n / 2
         } else {
             n
@@ -952,9 +966,9 @@ impl VerletList {
         // this thread (rayon's first task), and with several chunks of cells those up to the
         // scan too: the cells follow the particles' numbering, so each thread reads mostly the
         // particles it updates and the cells it then scans
-        let two_halves = split < n && crate::workers::threads() == 2;
+        let two_halves = split < n && threads == 2;
         let halves = two_halves && chunks > 1;
-        let parallel = crate::workers::threads() > 1 && n >= PARALLEL_FROM;
+        let parallel = threads > 1 && n >= PARALLEL_FROM;
         let cell_id =
             |p: &Vec3| ((coord(p, 0) * dims[1] + coord(p, 1)) * dims[2] + coord(p, 2)) as u32;
         // the positions the next displacement checks measure from (read in the integration by
@@ -1091,7 +1105,7 @@ impl VerletList {
                 }
             };
             rayon::join(|| run(0, pa, ha), || run(first_high, pb, hb));
-        } else if crate::workers::threads() > 1 && chunks > 1 {
+        } else if threads > 1 && chunks > 1 {
             use rayon::prelude::*;
             chunk_pairs[..chunks]
                 .par_iter_mut()
@@ -1253,7 +1267,7 @@ impl VerletList {
             let (a, b) = part.split_at(rows[split] as usize);
             rayon::join(|| finish(0..split, a), || finish(split..n, b));
         } else {
-            row_chunks(&rows, 0..n, part, crate::workers::threads() > 1, &finish);
+            row_chunks(&rows, 0..n, part, threads > 1, &finish);
         }
         contacts.new_row_start = std::mem::replace(&mut contacts.row_start, rows);
         std::mem::swap(&mut contacts.pairs, &mut contacts.new_pairs);
@@ -1755,7 +1769,15 @@ mod tests {
                     let mut v = VerletList::new(0.3);
                     v.scalar_scan = scalar_scan;
                     let mut c = ContactList::default();
-                    v.rebuild(&x, &r, &r, periodic, &mut c, true);
+                    v.rebuild(
+                        &x,
+                        &r,
+                        &r,
+                        periodic,
+                        &mut c,
+                        true,
+                        rayon::current_num_threads(),
+                    );
                     assert_eq!(
                         c.pairs,
                         brute(&x, &r, 0.3, periodic),
@@ -1790,7 +1812,7 @@ mod tests {
         let r = vec![1.0; 3];
         let mut v = VerletList::new(0.2);
         let mut c = ContactList::default();
-        v.rebuild(&x, &r, &r, None, &mut c, true);
+        v.rebuild(&x, &r, &r, None, &mut c, true, 1);
         assert_eq!(c.pairs, vec![(0, 1)]);
         c.state[0].rest_overlap = 0.05;
         let x2 = vec![
@@ -1798,12 +1820,12 @@ mod tests {
             Vec3::new(1.9, 0.0, 0.0),
             Vec3::new(3.5, 0.0, 0.0),
         ];
-        v.rebuild(&x2, &r, &r, None, &mut c, true);
+        v.rebuild(&x2, &r, &r, None, &mut c, true, 1);
         assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
         assert_eq!(c.state[0].rest_overlap, 0.05);
         assert_eq!(c.state[1], ContactState::default());
         // without carrying the history every pair starts from the default state
-        v.rebuild(&x2, &r, &r, None, &mut c, false);
+        v.rebuild(&x2, &r, &r, None, &mut c, false, 1);
         assert_eq!(c.pairs, vec![(0, 1), (1, 2)]);
         assert!(c.state.iter().all(|s| *s == ContactState::default()));
     }

@@ -1,7 +1,8 @@
 //! The process clock and profiles: time, step, temperature and applied pressure, the active
-//! phase, and the time step of the mass-scaled system.
+//! phase and the contact law of the step. The step's own parameters (time step, mass scaling,
+//! gravity) are [`crate::params::StepParams`].
 
-use crate::config::{Material, TimeStep};
+use crate::config::Material;
 use crate::contact::LawChoice;
 use bevy_ecs::prelude::*;
 
@@ -49,12 +50,6 @@ pub struct Process {
     pub pressure_rate: f64,
     /// The active phase.
     pub phase: Option<ActivePhase>,
-    /// Mass scaling factor S of the active phase.
-    pub mass_scaling: f64,
-    /// Time step of the active phase, s.
-    pub dt: f64,
-    /// Gravity along −z acting on the unscaled mass, m/s² (`None`: off).
-    pub gravity: Option<f64>,
     /// Contact law of the current step.
     pub law: LawChoice,
     /// Advance or evaluate.
@@ -73,9 +68,6 @@ impl Process {
             pressure,
             pressure_rate: 0.0,
             phase: None,
-            mass_scaling: 1.0,
-            dt: 0.0,
-            gravity: None,
             law: LawChoice::for_temperature(material, temperature),
             mode: StepMode::Advance,
             filling_time: 0.0,
@@ -107,63 +99,4 @@ impl Process {
     pub fn is_advancing(&self) -> bool {
         self.mode == StepMode::Advance
     }
-}
-
-/// Critical time step of the mass-scaled system, s: the undamped pair limit `2/ω`,
-/// `ω = √(k_n / m*)`, for two of the lightest particles (`m* = m_min S / 2`), reduced for the
-/// dashpot by `√(1 + ζ²) − ζ`. Dense packings with many contacts need a smaller step: see
-/// [`stable_time_step`], the limit that holds for any packing.
-pub fn critical_time_step(m_min: f64, material: &Material, mass_scaling: f64) -> f64 {
-    let reduced = 0.5 * m_min * mass_scaling;
-    let omega = (material.contact_stiffness / reduced).sqrt();
-    let z = material.damping_ratio;
-    2.0 / omega * ((1.0 + z * z).sqrt() - z)
-}
-
-/// The time step chosen by `time_step` at mass scaling `mass_scaling`, with the pair critical
-/// step, or an error naming the stable limit.
-pub fn choose_time_step(
-    time_step: &TimeStep,
-    mass_scaling: f64,
-    m_min: f64,
-    material: &Material,
-) -> Result<(f64, f64), String> {
-    let critical = critical_time_step(m_min, material, mass_scaling);
-    let stable = stable_time_step(m_min, material, mass_scaling);
-    let dt = match *time_step {
-        TimeStep::Auto { safety } => safety * critical,
-        TimeStep::Fixed(dt) if dt <= stable => dt,
-        TimeStep::Fixed(dt) => {
-            return Err(format!(
-                "the fixed time step {dt:.3e} s is above the stable limit {stable:.3e} s of this \
-                 system (mass scaling {:.3e}; the pair critical step is {critical:.3e} s); use at \
-                 most {stable:.3e} s or Auto(safety: …)",
-                mass_scaling
-            ));
-        }
-    };
-    // zero (an underflow), subnormal, infinite or NaN: no clock can advance by it
-    if !dt.is_normal() {
-        return Err(format!(
-            "the time step comes out as {dt:.3e} s (the pair critical step is {critical:.3e} s \
-             at mass scaling {mass_scaling:.3e}): check the material's density and stiffness \
-             and the safety factor"
-        ));
-    }
-    Ok((dt, critical))
-}
-
-/// Most coordinated sphere assumed by [`stable_time_step`] (the kissing number of equal spheres).
-pub const MAX_COORDINATION: f64 = 12.0;
-
-/// Time step below which central differences are stable for any packing, s: Gershgorin's bound
-/// `ω_max² ≤ 2 Z_max k_n / (m_min S)` on the stiffness of spheres with at most
-/// [`MAX_COORDINATION`] contacts, `dt = 2/ω_max`, reduced for the dashpot like
-/// [`critical_time_step`]. It is 0.29 of the pair critical step, so `Auto(safety: 0.29)` or less
-/// is always inside it.
-pub fn stable_time_step(m_min: f64, material: &Material, mass_scaling: f64) -> f64 {
-    let omega =
-        (2.0 * MAX_COORDINATION * material.contact_stiffness / (m_min * mass_scaling)).sqrt();
-    let z = material.damping_ratio;
-    2.0 / omega * ((1.0 + z * z).sqrt() - z)
 }

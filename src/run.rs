@@ -18,6 +18,8 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Continue from this checkpoint (`--resume`).
     pub resume: Option<PathBuf>,
+    /// The pair kernel and the threads (`--kernel`, `--threads`).
+    pub execution: crate::params::Execution,
 }
 
 /// Where a pipeline's checkpoints are written.
@@ -119,6 +121,7 @@ pub fn run_pipeline_partial(
         Ok(s) => s,
         Err(e) => return (RunSummary::default(), Some(e)),
     };
+    sim.set_execution(opts.execution);
     if let Some(from) = &opts.resume
         && let Err(e) = crate::checkpoint::read(from).and_then(|ck| sim.restore(ck, from))
     {
@@ -196,8 +199,12 @@ pub fn summary_table(phases: &[PhaseSummary]) -> String {
 }
 
 /// What `sinterdem check` prints: the resolved run.
-pub fn check_report(loaded: &LoadedPipeline) -> Result<String, Error> {
+pub fn check_report(
+    loaded: &LoadedPipeline,
+    execution: crate::params::Execution,
+) -> Result<String, Error> {
     let mut sim = Simulation::new(loaded)?;
+    sim.set_execution(execution);
     let p = &loaded.pipeline;
     let n = sim.particle_count();
     let mut s = String::new();

@@ -6,12 +6,12 @@ use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
 use crate::forces::{
-    NearWalls, PairKernel, PairStep, PairTally, SolverBodies, WallTally, die_wall_forces,
-    pair_forces,
+    NearWalls, PairStep, PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces,
 };
 use crate::math::{Mat3, Vec3, principal_values};
 use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_volume, stresses};
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
+use crate::params::StepParams;
 use crate::process::{Process, StepMode};
 use bevy_app::prelude::*;
 use bevy_ecs::change_detection::{ContiguousComponentTicksRef, ContiguousRef};
@@ -164,27 +164,6 @@ pub struct SpecimenInfo {
     pub fields: (usize, usize),
 }
 
-/// Whether the force loop reads and commits the contacts' history ([`PairStep::history`]).
-///
-/// It is on unless [`crate::sim::Simulation`] turned it off for a phase (at the phase's
-/// start, and again when a run resumes in it): in a phase from which on no step can use a law
-/// with [`crate::contact::ContactLaw::HISTORY`] (by the phases' forced laws and temperature
-/// profiles) and in which no contact has a permanent overlap or a bond. The forces are then
-/// those of the default state, which is what the compaction law reads anyway, and the pair
-/// loop neither reads nor writes the 24 B of history a pair (a cold compaction, the kernel
-/// benchmark). A law with the flag always commits its history.
-#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
-pub struct HistoryPolicy {
-    /// Read and commit the history.
-    pub commit: bool,
-}
-
-impl Default for HistoryPolicy {
-    fn default() -> Self {
-        HistoryPolicy { commit: true }
-    }
-}
-
 /// Whether the step evaluates (for a record) rather than advances.
 pub fn evaluating(p: Res<Process>) -> bool {
     p.mode == StepMode::Evaluate
@@ -198,7 +177,7 @@ pub fn in_die(w: Res<Walls>) -> bool {
     w.is_die()
 }
 /// Whether gravity is on in this phase.
-pub fn gravity_on(p: Res<Process>) -> bool {
+pub fn gravity_on(p: Res<StepParams>) -> bool {
     p.gravity.is_some()
 }
 
@@ -219,7 +198,7 @@ impl Plugin for StepPlugin {
             app.configure_sets(PhysicsStep, pair[1].after(pair[0]));
         }
         app.init_resource::<StepTally>()
-            .init_resource::<HistoryPolicy>()
+            .init_resource::<StepParams>()
             .init_resource::<ComponentsStale>()
             .init_resource::<Sample>()
             .init_resource::<SolverBodies>()
@@ -377,20 +356,21 @@ fn update_neighbours(
     mut verlet: ResMut<VerletList>,
     mut contacts: ResMut<ContactList>,
     walls: Res<Walls>,
-    history: Res<HistoryPolicy>,
+    params: Res<StepParams>,
 ) {
     let periodic = match &*walls {
         Walls::Periodic(p) => Some(p),
         _ => None,
     };
-    if verlet.needs_rebuild(&bodies.x, periodic) {
+    if verlet.needs_rebuild(&bodies.x, periodic, params.threads) {
         verlet.rebuild(
             &bodies.x,
             &bodies.r,
             &bodies.m,
             periodic.map(|p| p.size),
             &mut contacts,
-            history.commit,
+            params.history,
+            params.threads,
         );
     }
 }
@@ -400,10 +380,8 @@ struct PairPass<'a> {
     f: &'a mut [Vec3],
     contacts: &'a mut ContactList,
     walls: &'a Walls,
-    mass_scaling: f64,
-    dt: f64,
+    params: &'a StepParams,
     commit: bool,
-    history: bool,
 }
 
 impl LawVisitor for PairPass<'_> {
@@ -414,18 +392,17 @@ impl LawVisitor for PairPass<'_> {
             f,
             contacts,
             walls,
-            mass_scaling: s,
-            dt,
+            params,
             commit,
-            history,
         } = self;
         let step = PairStep {
-            mass_scaling: s,
-            dt,
+            mass_scaling: params.mass_scaling,
+            dt: params.dt,
             // advancing steps leave the pairs across blocks to the integration pass
             defer_cross: commit,
-            kernel: PairKernel::detect(),
-            history: history || L::HISTORY,
+            kernel: params.kernel,
+            history: params.history || L::HISTORY,
+            threads: params.threads,
         };
         match (walls, commit) {
             (Walls::Periodic(p), true) => {
@@ -451,7 +428,7 @@ fn contact_forces(
     process: Res<Process>,
     material: Res<MaterialRes>,
     walls: Res<Walls>,
-    history: Res<HistoryPolicy>,
+    params: Res<StepParams>,
 ) {
     // the force loop replaces every force (each block zeroes its own, in parallel)
     let mut f = std::mem::take(&mut bodies.f);
@@ -464,10 +441,8 @@ fn contact_forces(
         f: &mut f,
         contacts: &mut contacts,
         walls: &walls,
-        mass_scaling: process.mass_scaling,
-        dt: process.dt,
+        params: &params,
         commit: process.is_advancing(),
-        history: history.commit,
     };
     tally.pairs = process.law.visit(&ctx, pass);
     bodies.f = f;
@@ -479,6 +454,7 @@ fn wall_forces(
     mut tally: ResMut<StepTally>,
     process: Res<Process>,
     material: Res<MaterialRes>,
+    params: Res<StepParams>,
     // the Verlet list's displacements bound when the particles near a wall are listed again
     (verlet, mut near): (Res<VerletList>, ResMut<NearWalls>),
     mut scratch: Local<Vec<[f64; 3]>>,
@@ -496,16 +472,17 @@ fn wall_forces(
         &bodies,
         near,
         &mut f,
-        process.mass_scaling,
+        params.mass_scaling,
         &mut scratch,
+        params.threads,
     );
     bodies.f = f;
     die.last = t;
     tally.walls = t;
 }
 
-pub fn gravity(mut bodies: ResMut<SolverBodies>, process: Res<Process>) {
-    let g = process.gravity.unwrap_or(0.0);
+pub fn gravity(mut bodies: ResMut<SolverBodies>, params: Res<StepParams>) {
+    let g = params.gravity.unwrap_or(0.0);
     let b = &mut *bodies;
     for (f, m) in b.f.iter_mut().zip(&b.m) {
         f.z -= m * g;
@@ -527,7 +504,7 @@ pub fn external_forces(
 /// threads the particles are updated in parallel chunks: the same arithmetic, so the same bits.
 fn integrate(
     mut bodies: ResMut<SolverBodies>,
-    process: Res<Process>,
+    params: Res<StepParams>,
     walls: Res<Walls>,
     mut verlet: ResMut<VerletList>,
     mut contacts: ResMut<ContactList>,
@@ -536,8 +513,8 @@ fn integrate(
 ) {
     let blocks = &contacts.blocks;
     let (bad, moved) = match &*walls {
-        Walls::Periodic(p) => integrate_in(p, &mut bodies, &process, &verlet.reference, blocks),
-        _ => integrate_in(&FreeSpace, &mut bodies, &process, &verlet.reference, blocks),
+        Walls::Periodic(p) => integrate_in(p, &mut bodies, &params, &verlet.reference, blocks),
+        _ => integrate_in(&FreeSpace, &mut bodies, &params, &verlet.reference, blocks),
     };
     contacts.blocks.pending = false;
     verlet.moved = moved;
@@ -554,16 +531,14 @@ fn integrate(
 fn integrate_in<S: Space>(
     space: &S,
     bodies: &mut SolverBodies,
-    process: &Process,
+    params: &StepParams,
     reference: &[Vec3],
     blocks: &crate::neighbour::PairBlocks,
 ) -> (Option<usize>, Option<f64>) {
     let u = crate::integrate::Update {
-        dt: process.dt,
-        mass_scaling: process.mass_scaling,
-        // four particles at a time where the pair kernel is a vector one (`--kernel scalar`:
-        // one at a time; the same bits either way)
-        vector: PairKernel::detect() != PairKernel::Scalar,
+        dt: params.dt,
+        mass_scaling: params.mass_scaling,
+        vector: params.vector_update(),
     };
     let SolverBodies { x, v, f, m, .. } = bodies;
     let measured = reference.len() == x.len();
@@ -575,38 +550,39 @@ fn integrate_in<S: Space>(
         let (bad, most) = crate::integrate::update_range(space, &u, run);
         (bad.map(|q| first + q), most)
     };
-    let (bad, moved) = if crate::workers::owns_halves(x.len()) && blocks.split.falls_inside(x.len())
-    {
-        // each thread the particles whose forces it summed (`forces::owned_halves`)
-        let halves = Piece {
-            first: 0,
-            x,
-            v,
-            f,
-            m,
-        };
-        update_owned_halves(&run, halves, &blocks.split)
-    } else if crate::workers::shares_one_block(x.len()) {
-        use rayon::prelude::*;
-        // in the force loop's blocks, so that a thread updates the particles it summed; a
-        // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
-        let n = x.len();
-        let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
-            n.div_ceil(2)
+    let threads = params.threads;
+    let (bad, moved) =
+        if crate::workers::owns_halves(threads, x.len()) && blocks.split.falls_inside(x.len()) {
+            // each thread the particles whose forces it summed (`forces::owned_halves`)
+            let halves = Piece {
+                first: 0,
+                x,
+                v,
+                f,
+                m,
+            };
+            update_owned_halves(&run, halves, &blocks.split)
+        } else if crate::workers::shares_one_block(threads, x.len()) {
+            use rayon::prelude::*;
+            // in the force loop's blocks, so that a thread updates the particles it summed; a
+            // single block (which two threads share, `PairBlocks::SPLIT_FROM`) in two halves
+            let n = x.len();
+            let size = if n < crate::neighbour::PairBlocks::SEVERAL_FROM {
+                n.div_ceil(2)
+            } else {
+                crate::neighbour::PairBlocks::size_for(n)
+            };
+            x.par_chunks_mut(size)
+                .zip(v.par_chunks_mut(size))
+                .zip(f.par_chunks_mut(size))
+                .zip(m.par_chunks(size))
+                .enumerate()
+                .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
+                // rayon keeps the chunks' order in a reduction: the first non-finite one wins
+                .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
         } else {
-            crate::neighbour::PairBlocks::size_for(n)
+            run(0, x, v, f, m)
         };
-        x.par_chunks_mut(size)
-            .zip(v.par_chunks_mut(size))
-            .zip(f.par_chunks_mut(size))
-            .zip(m.par_chunks(size))
-            .enumerate()
-            .map(|(b, (((x, v), f), m))| run(b * size, x, v, f, m))
-            // rayon keeps the chunks' order in a reduction: the first non-finite one wins
-            .reduce(|| (None, 0.0), |a, b| (a.0.or(b.0), a.1.max(b.1)))
-    } else {
-        run(0, x, v, f, m)
-    };
     // a NaN displacement does not compare: the non-finite check reports it
     (bad, measured.then_some(moved))
 }
@@ -742,8 +718,8 @@ where
     either(a, b)
 }
 
-fn advance_clock(mut process: ResMut<Process>) {
-    let dt = process.dt;
+fn advance_clock(mut process: ResMut<Process>, params: Res<StepParams>) {
+    let dt = params.dt;
     if process
         .phase
         .as_ref()
@@ -767,6 +743,7 @@ fn measure(
     material: Res<MaterialRes>,
     info: Res<SpecimenInfo>,
     tally: Res<StepTally>,
+    params: Res<StepParams>,
     mut sample: ResMut<Sample>,
     mut q: Query<(&ParticleIndex, &mut ParticleStress)>,
 ) {
@@ -775,7 +752,7 @@ fn measure(
         temperature: process.temperature,
     });
     let k = material.0.contact_stiffness;
-    let s = process.mass_scaling;
+    let s = params.mass_scaling;
     let res = match &*walls {
         Walls::Die(d) => stresses(
             &FreeSpace,
@@ -827,7 +804,7 @@ fn measure(
         principal_stress: principal_values(&stress),
         coordination: 2.0 * tally.pairs.contacts as f64 / n,
         contacts: tally.pairs.contacts,
-        kinetic_energy: kinetic_energy_at(&bodies, s, process.dt),
+        kinetic_energy: kinetic_energy_at(&bodies, s, params.dt),
         elastic_energy: res.elastic_energy,
         wall_traction,
         max_relative_overlap: tally

@@ -11,51 +11,21 @@
 
 use crate::neighbour::PairBlocks;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 
-/// See [`limit_threads`].
-static LIMIT: AtomicUsize = AtomicUsize::new(usize::MAX);
-
-/// The threads a step's parallel sections use: the current rayon pool's, at most the limit of
-/// a live [`ThreadLimit`]. Every parallel section asks here, never rayon directly.
-pub fn threads() -> usize {
-    rayon::current_num_threads().min(LIMIT.load(Ordering::Relaxed))
-}
-
-/// Whether two threads share the work of a single force-loop block of `particles` (its pairs,
-/// the die wall pass, the integration): with more than one thread, from
+/// Whether `threads` threads share the work of a single force-loop block of `particles` (its
+/// pairs, the die wall pass, the integration): with more than one thread, from
 /// [`PairBlocks::SPLIT_FROM`] particles. Every stage that shares it asks here, so that they and
 /// the pollers of [`KeepWarm`] agree.
-pub fn shares_one_block(particles: usize) -> bool {
-    threads() > 1 && particles >= PairBlocks::SPLIT_FROM
+pub fn shares_one_block(threads: usize, particles: usize) -> bool {
+    threads > 1 && particles >= PairBlocks::SPLIT_FROM
 }
 
-/// Whether the force loop's blocks of `particles` are shared by exactly two threads that each
+/// Whether the force loop's blocks of `particles` are shared by exactly two (of `threads`) threads that each
 /// keep their particles from step to step (`forces::owned_halves`): with more than one block.
 /// The integration then splits the particles where the force loop did.
-pub fn owns_halves(particles: usize) -> bool {
-    threads() == 2 && particles >= PairBlocks::SEVERAL_FROM
-}
-
-/// While alive, the steps use at most this many of the pool's threads (the others sleep): the
-/// thread comparison of `sinterdem bench` times several counts on one pool in turn. It is one
-/// setting for the process; the previous one returns when the guard is dropped.
-#[derive(Debug)]
-pub struct ThreadLimit {
-    previous: usize,
-}
-
-/// Use at most `n` (≥ 1) threads until the returned guard is dropped.
-pub fn limit_threads(n: usize) -> ThreadLimit {
-    ThreadLimit {
-        previous: LIMIT.swap(n.max(1), Ordering::Relaxed),
-    }
-}
-
-impl Drop for ThreadLimit {
-    fn drop(&mut self) {
-        LIMIT.store(self.previous, Ordering::Relaxed);
-    }
+pub fn owns_halves(threads: usize, particles: usize) -> bool {
+    threads == 2 && particles >= PairBlocks::SEVERAL_FROM
 }
 
 /// Wait until `ready` gives a value that another task of the same join provides: spin briefly
@@ -84,15 +54,15 @@ pub struct KeepWarm {
 }
 
 impl KeepWarm {
-    /// Start polling on the current pool's other workers for a run of steps of `particles`;
-    /// `None` unless two threads share the force loop ([`shares_one_block`]: with one thread,
-    /// or below [`PairBlocks::SPLIT_FROM`] particles, the pollers would only compete with the
-    /// working thread).
-    pub fn start(particles: usize) -> Option<Self> {
-        if !shares_one_block(particles) {
+    /// Start polling on `threads − 1` of the current pool's other workers for a run of steps of
+    /// `particles`; `None` unless two threads share the force loop ([`shares_one_block`]: with
+    /// one thread, or below [`PairBlocks::SPLIT_FROM`] particles, the pollers would only
+    /// compete with the working thread).
+    pub fn start(threads: usize, particles: usize) -> Option<Self> {
+        if !shares_one_block(threads, particles) {
             return None;
         }
-        let threads = threads();
+        let threads = threads.min(rayon::current_num_threads());
         let stop = Arc::new(AtomicBool::new(false));
         let origin = rayon::current_thread_index();
         for _ in 0..threads - 1 {
@@ -125,22 +95,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_thread_limit_caps_the_pool_and_is_lifted_when_dropped() {
+    fn one_thread_has_no_poller_and_two_sharing_a_block_have_one() {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(2)
             .build()
             .unwrap();
         pool.install(|| {
-            assert_eq!(threads(), 2);
-            {
-                let _one = limit_threads(1);
-                assert_eq!(threads(), 1);
-                assert!(
-                    KeepWarm::start(1 << 20).is_none(),
-                    "no poller for one thread"
-                );
-            }
-            assert_eq!(threads(), 2);
+            assert!(
+                KeepWarm::start(1, 1 << 20).is_none(),
+                "no poller for one thread"
+            );
+            assert!(
+                KeepWarm::start(2, 16).is_none(),
+                "no poller below a shared block"
+            );
+            assert!(KeepWarm::start(2, 1 << 20).is_some());
         });
     }
 }

@@ -1,4 +1,4 @@
-//! A scene that never sinters runs without the contacts' history (`HistoryPolicy`): the same
+//! A scene that never sinters runs without the contacts' history (`StepParams::history`): the same
 //! motion bit for bit as with it, and nothing written to the history; a pipeline that reaches
 //! the sintering onset keeps the history from its first phase.
 
@@ -9,11 +9,11 @@ use sinterdem::config::{LoadedPipeline, load_pipeline};
 use sinterdem::contact::ContactState;
 use sinterdem::forces::SolverBodies;
 use sinterdem::neighbour::ContactList;
+use sinterdem::params::StepParams;
 use sinterdem::process::StepMode;
-use sinterdem::step::HistoryPolicy;
 
 fn policy(sim: &Simulation) -> bool {
-    sim.app.world().resource::<HistoryPolicy>().commit
+    sim.app.world().resource::<StepParams>().history
 }
 
 /// Phase 0 of `loaded` for `steps` steps, the history policy overridden by `force` if given,
@@ -22,7 +22,7 @@ fn advance(loaded: &LoadedPipeline, steps: u64, force: Option<bool>) -> (Vec<u64
     let mut sim = Simulation::new(loaded).unwrap();
     sim.begin_phase(0);
     if let Some(commit) = force {
-        sim.app.world_mut().resource_mut::<HistoryPolicy>().commit = commit;
+        sim.app.world_mut().resource_mut::<StepParams>().history = commit;
     }
     sim.advance(steps);
     sim.step(StepMode::Evaluate);

@@ -77,7 +77,7 @@ fn the_pass_over_the_particles_near_a_wall_gives_the_forces_and_sums_of_the_pass
         let mut f: Vec<Vec3> = (0..n)
             .map(|i| Vec3::new(1e-3 * i as f64, -2e-3, 0.5))
             .collect();
-        let t = die_wall_forces(&die, &kv, &bodies, visited, &mut f, 3.0, &mut vec![]);
+        let t = die_wall_forces(&die, &kv, &bodies, visited, &mut f, 3.0, &mut vec![], 1);
         (f, t)
     };
     let (f_all, t_all) = pass(&all);

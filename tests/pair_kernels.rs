@@ -37,6 +37,7 @@ fn packing(n: usize) -> (SolverBodies, ContactList, f64) {
         Some(Vec3::repeat(side)),
         &mut list,
         true,
+        1,
     );
     for (k, s) in list.state.iter_mut().enumerate() {
         if k % 2 == 0 {
@@ -81,6 +82,8 @@ fn run_split<L: ContactLaw, S: Space, const COMMIT: bool>(
         defer_cross: false,
         kernel,
         history,
+        // the pool the test runs in
+        threads: rayon::current_num_threads(),
     };
     let tally = pair_forces::<L, S, COMMIT>(law, space, &bodies, &mut f, &mut list, &step);
     (f, list, tally)
@@ -554,6 +557,7 @@ fn two_threads_sharing_the_die_wall_pass_give_the_one_thread_forces_and_sums_bit
                 &mut f,
                 3.0,
                 &mut scratch,
+                rayon::current_num_threads(),
             );
             (f, t, scratch.len())
         })
@@ -611,13 +615,16 @@ fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
         assert_eq!(PairKernel::from_name(k.name()), Some(k));
     }
     assert_eq!(PairKernel::from_name("avx9"), None);
-    PairKernel::force(Some(PairKernel::Scalar)).unwrap();
-    assert_eq!(PairKernel::detect(), PairKernel::Scalar);
-    PairKernel::force(None).unwrap();
+    let forced = sinterdem::params::Execution {
+        kernel: Some(PairKernel::Scalar),
+        threads: None,
+    };
+    assert_eq!(forced.kernel(), PairKernel::Scalar);
     assert_eq!(
-        PairKernel::detect(),
+        sinterdem::params::Execution::default().kernel(),
         PairKernel::preferred(PairKernel::timed())
     );
+    assert!(PairKernel::runnable(PairKernel::Scalar).is_ok());
     let timed: Vec<PairKernel> = PairKernel::timed().iter().map(|t| t.0).collect();
     if timed.len() > 1 {
         assert_eq!(timed, PairKernel::available());

@@ -73,3 +73,35 @@ fn a_phase_of_zero_duration_is_over_before_its_first_step() {
     sim.begin_phase(2);
     assert!(sim.app.world().resource::<PhaseClock>().over);
 }
+
+#[test]
+fn every_stage_reads_one_set_of_step_parameters_built_from_the_phases_plan_and_the_execution() {
+    use sinterdem::forces::PairKernel;
+    use sinterdem::params::{Execution, StepParams};
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut sim = small_die();
+        sim.set_execution(Execution {
+            kernel: Some(PairKernel::Scalar),
+            threads: Some(1),
+        });
+        sim.begin_phase(1);
+        let p = *sim.app.world().resource::<StepParams>();
+        let plan = &sim.plans[1];
+        assert_eq!(p.dt, plan.dt);
+        assert_eq!(p.mass_scaling, plan.mass_scaling);
+        assert_eq!(p.sqrt_mass_scaling, plan.mass_scaling.sqrt());
+        assert_eq!(p.gravity, None);
+        assert_eq!((p.kernel, p.threads), (PairKernel::Scalar, 1));
+        // a cold die never sinters and no contact has a neck: no history is kept
+        assert!(!p.history);
+        // the pool's threads unless limited
+        sim.set_execution(Execution::default());
+        let p = *sim.app.world().resource::<StepParams>();
+        assert_eq!(p.threads, 2);
+        assert_eq!(p.kernel, PairKernel::fastest());
+    });
+}

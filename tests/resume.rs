@@ -57,6 +57,7 @@ fn run_with(
         out_dir: out.to_path_buf(),
         quiet: true,
         resume,
+        ..Default::default()
     };
     run_pipeline(&loaded, &opts, &mut ())
 }
@@ -98,6 +99,7 @@ fn stopped_and_resumed(
         out_dir: second.to_path_buf(),
         quiet: true,
         resume: Some(checkpoint),
+        ..Default::default()
     };
     (run_pipeline(&loaded, &opts, &mut ()).unwrap(), second)
 }

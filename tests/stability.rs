@@ -108,7 +108,7 @@ fn steps_below_the_stable_limit_stay_bounded_and_above_it_are_refused() {
         .unwrap()
         .pipeline
         .material;
-    let stable = sinterdem::process::stable_time_step(m_min, &m, 1.0);
+    let stable = sinterdem::params::stable_time_step(m_min, &m, 1.0);
     let fixed = text.replace("Auto(safety: 0.2)", &format!("Fixed({:e})", 1.5 * stable));
     let err = sinterdem::config::parse_pipeline(&fixed, std::path::Path::new("t.ron"), &[])
         .and_then(|l| {
@@ -178,8 +178,8 @@ fn limits() -> (f64, f64) {
             .material;
     let m_min = 5910.0 * 4.0 / 3.0 * std::f64::consts::PI * 1.0e-15;
     (
-        sinterdem::process::critical_time_step(m_min, &m, 1.0),
-        sinterdem::process::stable_time_step(m_min, &m, 1.0),
+        sinterdem::params::critical_time_step(m_min, &m, 1.0),
+        sinterdem::params::stable_time_step(m_min, &m, 1.0),
     )
 }
 

@@ -84,9 +84,6 @@ pub enum PairKernel {
     Avx512,
 }
 
-/// The kernel forced by [`PairKernel::force`] (0: none).
-static FORCED_KERNEL: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
-/// What [`PairKernel::time_kernels`] measured, once per process.
 static KERNEL_TIMES: std::sync::OnceLock<Vec<(PairKernel, f64)>> = std::sync::OnceLock::new();
 
 impl PairKernel {
@@ -112,42 +109,30 @@ impl PairKernel {
         Self::ALL.into_iter().filter(|k| k.runs_here()).collect()
     }
 
-    /// Use `kernel` from now on in this process (`None`: the fastest again); one this machine
-    /// cannot run is refused with the kernels it can.
-    pub fn force(kernel: Option<PairKernel>) -> Result<(), String> {
-        use std::sync::atomic::Ordering::Relaxed;
-        match kernel {
-            Some(k) if !k.runs_here() => Err(format!(
-                "this machine cannot run the {} pair kernel; it runs {}",
-                k.name(),
-                Self::available()
-                    .iter()
-                    .map(|k| k.name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )),
-            Some(k) => {
-                FORCED_KERNEL.store(k as u8 + 1, Relaxed);
-                Ok(())
-            }
-            None => {
-                FORCED_KERNEL.store(0, Relaxed);
-                Ok(())
-            }
+    /// `kernel` if this machine runs it, else a message naming the kernels it runs.
+    pub fn runnable(kernel: PairKernel) -> Result<PairKernel, String> {
+        if kernel.runs_here() {
+            return Ok(kernel);
         }
+        Err(format!(
+            "this machine cannot run the {} pair kernel; it runs {}",
+            kernel.name(),
+            Self::available()
+                .iter()
+                .map(|k| k.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
     }
 
-    /// The kernel the force loop uses: the one forced by [`PairKernel::force`], else the
-    /// [`PairKernel::preferred`] one after [`PairKernel::time_kernels`] (measured once per
-    /// process, at the first call).
-    pub fn detect() -> Self {
-        match FORCED_KERNEL.load(std::sync::atomic::Ordering::Relaxed) {
-            0 => Self::preferred(Self::timed()),
-            k => Self::ALL[k as usize - 1],
-        }
+    /// The kernel this machine runs fastest: the [`PairKernel::preferred`] one after
+    /// [`PairKernel::time_kernels`] (measured once per process, at the first call; a forced
+    /// kernel is [`crate::params::Execution::kernel`]).
+    pub fn fastest() -> Self {
+        Self::preferred(Self::timed())
     }
 
-    /// The timings behind [`PairKernel::detect`] (measured at the first call of either).
+    /// The timings behind [`PairKernel::fastest`] (measured at the first call of either).
     pub fn timed() -> &'static [(PairKernel, f64)] {
         KERNEL_TIMES.get_or_init(Self::time_kernels)
     }
@@ -194,6 +179,7 @@ impl PairKernel {
                     defer_cross: false,
                     kernel,
                     history: false,
+                    threads: 1,
                 };
                 let t = std::time::Instant::now();
                 for _ in 0..4 {
@@ -257,6 +243,7 @@ fn calibration_packing() -> (SolverBodies, ContactList) {
         None,
         &mut contacts,
         false,
+        1,
     );
     (bodies, contacts)
 }
@@ -276,8 +263,10 @@ pub struct PairStep {
     /// Read and commit the contacts' history. Without it the law sees every contact in the
     /// default state and nothing is written to `ContactList::state`: for a law without
     /// [`ContactLaw::HISTORY`] when no contact has a permanent overlap or bond, the same forces
-    /// (see [`crate::step::HistoryPolicy`]).
+    /// (see [`crate::params::StepParams::history`]).
     pub history: bool,
+    /// Threads the pass runs on (the same forces for any count).
+    pub threads: usize,
 }
 
 /// Geometry of [`LANES`] consecutive candidate pairs, one array per quantity: the unit normal
@@ -1509,7 +1498,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     }
     if contacts.blocks.built_for != Some(n) {
         // with two threads that own halves of the blocks, their split is made alongside
-        contacts.index_blocks(n, crate::workers::owns_halves(n));
+        contacts.index_blocks(n, crate::workers::owns_halves(step.threads, n));
     }
     let inp = PairInput {
         law,
@@ -1540,14 +1529,14 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     } = contacts;
     let mut cross = std::mem::take(&mut blocks.cross_force);
     let count = blocks.pair_start.len() - 1;
-    let parallel = crate::workers::threads() > 1 && count > 1;
+    let parallel = step.threads > 1 && count > 1;
     let slices = PairSlices {
         pairs,
         state,
         force,
         sqrt_reduced_mass,
     };
-    if count == 1 && crate::workers::shares_one_block(n) {
+    if count == 1 && crate::workers::shares_one_block(step.threads, n) {
         if !blocks.split.built {
             blocks.split.build(slices.pairs, row_start, n);
         }
@@ -1567,7 +1556,7 @@ pub fn pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         places: &blocks.slot_place,
         cross: SharedForces::over(&mut cross),
     };
-    let owned = parallel && crate::workers::owns_halves(n);
+    let owned = parallel && crate::workers::owns_halves(step.threads, n);
     if owned && !blocks.split.built {
         blocks.split.build(run.slices.pairs, row_start, blocks.size);
     }

@@ -176,10 +176,11 @@ pub fn die_wall_forces(
     f: &mut [Vec3],
     mass_scaling: f64,
     scratch: &mut Vec<[f64; 3]>,
+    threads: usize,
 ) -> WallTally {
     let n = bodies.x.len();
     assert_eq!(f.len(), n, "a force for every particle");
-    if !crate::workers::shares_one_block(n) {
+    if !crate::workers::shares_one_block(threads, n) {
         let (mut top, mut bottom, mut die_force) = (0.0, 0.0, 0.0);
         let t = wall_pass(
             die,

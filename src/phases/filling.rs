@@ -16,8 +16,9 @@ use crate::config::FillMethod;
 use crate::container::Walls;
 use crate::forces::SolverBodies;
 use crate::math::Vec3;
-use crate::measure::{kinetic_energy, sphere_volume};
+use crate::measure::kinetic_energy;
 use crate::neighbour::{PeriodicSpace, VerletList};
+use crate::params::{FillScales, StepParams};
 use crate::process::Process;
 use crate::step::{MaterialRes, PhysicsStep, SpecimenInfo, StepSet, advancing};
 use bevy_app::prelude::*;
@@ -43,28 +44,6 @@ pub struct FillingState {
     pub relaxing: bool,
     /// Settling-time scale H / v_t, s.
     pub fall_time: f64,
-}
-
-/// The fill's time scales from the material and the particles (see the module's doc).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FillScales {
-    /// Terminal speed v_t = 0.02 r_min / t_n, m/s.
-    pub terminal_speed: f64,
-    /// Contact period t_n = √(m_max S / k_n), s.
-    pub contact_period: f64,
-}
-
-impl FillScales {
-    /// The scales for radii `r_min`..`r_max` of a material of `density` and `stiffness` at
-    /// mass scaling `mass_scaling`.
-    pub fn new(r_min: f64, r_max: f64, density: f64, stiffness: f64, mass_scaling: f64) -> Self {
-        let m_max = density * sphere_volume(r_max);
-        let t_n = (m_max * mass_scaling / stiffness).sqrt();
-        FillScales {
-            terminal_speed: 0.02 * r_min / t_n,
-            contact_period: t_n,
-        }
-    }
 }
 
 /// Steps between two settling tests.
@@ -101,7 +80,7 @@ fn begin_filling(
     material: Res<MaterialRes>,
     info: Res<SpecimenInfo>,
     walls: Res<Walls>,
-    process: Res<Process>,
+    params: Res<StepParams>,
     settings: Res<super::PhaseSettings>,
     radii: Query<&crate::components::Radius>,
 ) {
@@ -117,7 +96,7 @@ fn begin_filling(
         r_max,
         m.density,
         m.contact_stiffness,
-        process.mass_scaling,
+        params.mass_scaling,
     )
     .terminal_speed;
     let (height, target) = match (&*walls, method) {
@@ -157,11 +136,12 @@ fn settling(
     mut bodies: ResMut<SolverBodies>,
     mut verlet: ResMut<VerletList>,
     process: Res<Process>,
+    params: Res<StepParams>,
 ) {
     let mut settled = false;
     if clock.steps.is_multiple_of(SETTLE_TEST_EVERY) && clock.steps > 0 {
-        let ke = kinetic_energy(&bodies, process.mass_scaling);
-        let total_m: f64 = bodies.m.iter().sum::<f64>() * process.mass_scaling;
+        let ke = kinetic_energy(&bodies, params.mass_scaling);
+        let total_m: f64 = bodies.m.iter().sum::<f64>() * params.mass_scaling;
         let scale = 0.5 * total_m * fill.terminal_speed * fill.terminal_speed;
         if fill.walls_done && process.filling_time > fill.fall_time && ke < 1e-4 * scale {
             if fill.relaxing {
@@ -215,9 +195,9 @@ fn settling(
 fn deposition_forces(
     mut bodies: ResMut<SolverBodies>,
     fill: Res<FillingState>,
-    process: Res<Process>,
+    params: Res<StepParams>,
 ) {
-    let s = process.mass_scaling;
+    let s = params.mass_scaling;
     let g = if matches!(fill.method, FillMethod::Pour) {
         fill.gravity
     } else {
@@ -234,19 +214,19 @@ fn deposition_forces(
 pub fn contract_walls(
     mut walls: ResMut<Walls>,
     mut fill: ResMut<FillingState>,
-    process: Res<Process>,
+    params: Res<StepParams>,
     mut verlet: ResMut<VerletList>,
     mut bodies: ResMut<SolverBodies>,
 ) {
     if fill.walls_done || !matches!(fill.method, FillMethod::Contract { .. }) {
         return;
     }
-    let step = fill.terminal_speed * process.dt;
+    let step = fill.terminal_speed * params.dt;
     match &mut *walls {
         Walls::Die(d) => {
             let target = fill.target.z;
             let top = (d.geometry.top - step).max(target);
-            d.geometry.top_velocity = (top - d.geometry.top) / process.dt;
+            d.geometry.top_velocity = (top - d.geometry.top) / params.dt;
             d.geometry.top = top;
             if top <= target {
                 d.geometry.top_velocity = 0.0;

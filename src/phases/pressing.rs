@@ -5,6 +5,7 @@
 use super::ProcessPhase;
 use crate::container::{ServoInput, Walls};
 use crate::forces::SolverBodies;
+use crate::params::StepParams;
 use crate::process::Process;
 use crate::step::{MaterialRes, PhysicsStep, SpecimenInfo, StepSet, StepTally, advancing, in_die};
 use bevy_app::prelude::*;
@@ -54,6 +55,7 @@ fn duration_reached(mut clock: ResMut<super::PhaseClock>) {
 fn punch_servo(
     mut walls: ResMut<Walls>,
     process: Res<Process>,
+    params: Res<StepParams>,
     tally: Res<StepTally>,
     material: Res<MaterialRes>,
     info: Res<SpecimenInfo>,
@@ -71,12 +73,12 @@ fn punch_servo(
         mean_radius: info.mean_radius,
         stiffness: material.0.contact_stiffness,
         density: material.0.density,
-        mass_scaling: process.mass_scaling,
-        dt: process.dt,
+        mass_scaling: params.mass_scaling,
+        dt: params.dt,
     };
     let area = die.area();
     let h = die.geometry.top;
     let v = die.servo.velocity(&inp, area, h);
     die.geometry.top_velocity = v;
-    die.geometry.top += v * process.dt;
+    die.geometry.top += v * params.dt;
 }

@@ -15,6 +15,7 @@ use crate::container::{Walls, outside};
 use crate::error::{Error, RunError};
 use crate::forces::SolverBodies;
 use crate::measure::Sample;
+use crate::params::StepParams;
 use crate::phases::{PhaseCheck, PhaseClock, ProcessPhase};
 use crate::process::{Process, StepMode};
 use crate::record::{Record, RecordErrors, RecordEvent, RecordTick};
@@ -53,7 +54,8 @@ impl Simulation {
         let result = {
             // the other threads poll for work through the run instead of sleeping between the
             // parallel sections of each step
-            let _warm = crate::workers::KeepWarm::start(self.particle_count());
+            let threads = self.app.world().resource::<StepParams>().threads;
+            let _warm = crate::workers::KeepWarm::start(threads, self.particle_count());
             self.run_phases(progress)
         };
         self.sync_components();
@@ -494,7 +496,7 @@ impl Simulation {
     /// particle.
     fn fastest_particle(&mut self) -> (f64, usize) {
         let world = self.app.world();
-        let s = world.resource::<Process>().mass_scaling;
+        let s = world.resource::<StepParams>().mass_scaling;
         let k = world.resource::<MaterialRes>().0.contact_stiffness;
         let b = world.resource::<SolverBodies>();
         let (mut worst, mut at) = (0.0f64, 0usize);

@@ -15,11 +15,12 @@ use crate::config::LoadedPipeline;
 use crate::config::Pipeline;
 use crate::contact::LawChoice;
 use crate::contact::entities::ParticleEntities;
-use crate::container::{PunchServo, Walls};
+use crate::container::Walls;
 use crate::error::{Error, InputError};
 use crate::forces::SolverBodies;
 use crate::measure::{Sample, sphere_volume};
 use crate::neighbour::{ContactList, VerletList};
+use crate::params::{Execution, StepParams};
 use crate::phases::filling::FillingState;
 use crate::phases::{PhaseClock, PhasePlugins, PhaseSettings, ProcessPhase};
 use crate::process::{ActivePhase, Process, StepMode};
@@ -96,6 +97,7 @@ pub struct Simulation {
     pending_cursor: Option<RunCursor>,
     last_checkpoint: Instant,
     plugins_finished: bool,
+    execution: Execution,
 }
 
 impl Simulation {
@@ -158,6 +160,7 @@ impl Simulation {
             pending_cursor: None,
             last_checkpoint: Instant::now(),
             plugins_finished: false,
+            execution: Execution::default(),
         })
     }
 
@@ -224,9 +227,7 @@ impl Simulation {
                 active.temperature.1 = t0;
                 active.pressure.1 = p0;
             }
-            process.dt = plan.dt;
-            let previous = std::mem::replace(&mut process.mass_scaling, plan.mass_scaling);
-            process.gravity = spec.and_then(|s| s.gravity);
+            let previous = world.resource::<StepParams>().mass_scaling;
             // a phase with another mass scaling: the inertia m·S changes at once. In a heavier
             // phase the particles keep their momentum (v ← v S_old/S_new), as a body whose mass
             // is increased at rest does, so it does not start with a burst of kinetic energy. In
@@ -246,6 +247,7 @@ impl Simulation {
                 }
             }
         }
+        self.set_step_params(k);
         // the phase's own set-up runs on entering its state (`OnEnter`); the punch controller
         // carries its state across phases: the control is continuous
         let world = self.app.world_mut();
@@ -261,17 +263,20 @@ impl Simulation {
             .resource_mut::<NextState<ProcessPhase>>()
             .set(plan.name);
         world.run_schedule(StateTransition);
-        self.set_history_policy(k);
         self.refresh_bodies();
     }
 
-    /// Decide for the steps of phase `k` on (from the current temperature, as at the phase's
-    /// start or a resume within it) whether the force loop keeps the contacts' history
-    /// ([`crate::step::HistoryPolicy`]): it does if some remaining phase can use a law with
+    /// The [`StepParams`] of phase `k`: its plan's time step and mass scaling, its gravity,
+    /// the execution's kernel and threads, and the history policy for the steps of phase `k`
+    /// on (from the current temperature, as at the phase's start or a resume within it): the
+    /// force loop keeps the contacts' history if some remaining phase can use a law with
     /// [`crate::contact::ContactLaw::HISTORY`] — its forced law, or the temperature rule at
     /// the highest temperature of its (linear) profile — or if some contact already has a
     /// permanent overlap or a bond.
-    fn set_history_policy(&mut self, k: usize) {
+    fn set_step_params(&mut self, k: usize) {
+        let plan = &self.plans[k];
+        let gravity = self.pipeline.phases[k].spec().and_then(|s| s.gravity);
+        let mut params = StepParams::new(plan.dt, plan.mass_scaling, gravity, &self.execution);
         let world = self.app.world_mut();
         let material = &self.pipeline.material;
         let mut t = world.resource::<Process>().temperature;
@@ -291,7 +296,24 @@ impl Simulation {
             .state
             .iter()
             .any(|s| s.bonded || s.rest_overlap != 0.0);
-        world.resource_mut::<crate::step::HistoryPolicy>().commit = later || kept;
+        params.history = later || kept;
+        world.insert_resource(params);
+    }
+
+    /// Run the steps as `execution` says from now on (the kernel and the threads; the results
+    /// are the same bits for any).
+    pub fn set_execution(&mut self, execution: Execution) {
+        self.execution = execution;
+        let world = self.app.world_mut();
+        let mut params = *world.resource::<StepParams>();
+        params.kernel = execution.kernel();
+        params.threads = execution.threads();
+        world.insert_resource(params);
+    }
+
+    /// How the steps run.
+    pub fn execution(&self) -> Execution {
+        self.execution
     }
 
     /// Copy into the solver view what was edited in the particles' components (the step's
@@ -313,7 +335,8 @@ impl Simulation {
     /// Advance `steps` steps as the run loop does (the components are written back once, at
     /// the end).
     pub fn advance(&mut self, steps: u64) {
-        let _warm = crate::workers::KeepWarm::start(self.particle_count());
+        let threads = self.app.world().resource::<StepParams>().threads;
+        let _warm = crate::workers::KeepWarm::start(threads, self.particle_count());
         for _ in 0..steps {
             self.run_step(StepMode::Advance);
         }
@@ -405,7 +428,7 @@ impl Simulation {
             world.insert_resource(f);
         }
         self.summary = ck.summary;
-        self.set_history_policy(ck.cursor.phase);
+        self.set_step_params(ck.cursor.phase);
         self.pending_cursor = Some(ck.cursor);
         self.refresh_bodies();
         Ok(())
@@ -419,8 +442,8 @@ impl Simulation {
         };
         let info = world.resource::<SpecimenInfo>();
         let m = &world.resource::<MaterialRes>().0;
-        let s = world.resource::<Process>().mass_scaling;
-        PunchServo::axial_period(
+        let s = world.resource::<StepParams>().mass_scaling;
+        crate::params::axial_period(
             m.contact_stiffness,
             info.mean_radius,
             m.density,

@@ -5,12 +5,11 @@
 use super::setup::{Specimen, field_error};
 use crate::config::Container;
 use crate::config::LoadedPipeline;
-use crate::container::{PunchServo, Walls};
+use crate::container::Walls;
 use crate::error::Error;
 use crate::measure::sphere_volume;
+use crate::params::{FillScales, choose_time_step};
 use crate::phases::ProcessPhase;
-use crate::phases::filling::FillScales;
-use crate::process::choose_time_step;
 
 /// The plan of one phase, resolved before the run.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -67,7 +66,7 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
             (_, Container::PeriodicBox { size }) => size.2,
             _ => 0.0,
         };
-        PunchServo::axial_period(
+        crate::params::axial_period(
             p.material.contact_stiffness,
             mean_radius,
             p.material.density,
@@ -156,7 +155,7 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
             name: ph.kind(),
             dt,
             critical_dt: critical,
-            stable_dt: crate::process::stable_time_step(m_min, &p.material, mass_scaling),
+            stable_dt: crate::params::stable_time_step(m_min, &p.material, mass_scaling),
             mass_scaling,
             steps,
             duration,
