@@ -453,8 +453,7 @@ fn wall_forces(
     mut walls: ResMut<Walls>,
     mut tally: ResMut<StepTally>,
     process: Res<Process>,
-    material: Res<MaterialRes>,
-    params: Res<StepParams>,
+    (material, params): (Res<MaterialRes>, Res<StepParams>),
     // the Verlet list's displacements bound when the particles near a wall are listed again
     (verlet, mut near): (Res<VerletList>, ResMut<NearWalls>),
     mut scratch: Local<Vec<[f64; 3]>>,

@@ -168,6 +168,9 @@ fn wall_pass(
 /// two tasks take half the particles each, and every particle's three terms of the sums
 /// (`scratch`, kept for the next pass) are added afterwards in particle order: bitwise the sums
 /// of one thread.
+// the pass's inputs are the die, the law, the particles, the list, the output and the step's
+// scaling and threads: a struct would only rename them
+#[allow(clippy::too_many_arguments)]
 pub fn die_wall_forces(
     die: &DieGeometry,
     law: &KelvinVoigt,
