@@ -96,7 +96,7 @@ pub trait ContactLaw: Sync + Send + Sized {
     /// permanent overlap, a bond). A law without it (the compaction law, which reads only the
     /// permanent overlap and bond that sintering leaves) runs, in a phase after which no step
     /// can use a law with it and in which no contact has a permanent overlap or bond, without
-    /// reading or writing the contacts' history (see [`crate::step::HistoryPolicy`]).
+    /// reading or writing the contacts' history (see [`crate::params::StepParams::history`]).
     const HISTORY: bool = true;
     /// The law's parameters for this step.
     fn new(ctx: &LawContext) -> Self;
