@@ -635,3 +635,69 @@ fn the_force_loop_takes_the_measured_fastest_kernel_unless_one_is_forced() {
         );
     }
 }
+
+/// The law of `contact/mod.rs`'s "Adding a law", defined here, outside every kernel file.
+#[derive(Debug, Clone, Copy)]
+struct LinearSpring {
+    stiffness: f64,
+}
+
+impl ContactLaw for LinearSpring {
+    const NAME: &'static str = "linear_spring";
+    const HISTORY: bool = false;
+    fn new(ctx: &LawContext) -> Self {
+        LinearSpring {
+            stiffness: ctx.material.contact_stiffness,
+        }
+    }
+    fn normal_force<const COMMIT: bool>(
+        &self,
+        g: &sinterdem::contact::PairGeometry,
+        s: &mut sinterdem::contact::ContactState,
+    ) -> f64 {
+        if COMMIT {
+            s.prev_overlap = g.overlap;
+            s.touching = true;
+        }
+        self.stiffness * g.overlap.max(0.0)
+    }
+}
+
+#[test]
+fn a_law_defined_outside_the_kernel_files_runs_in_the_force_loop() {
+    let law = LinearSpring { stiffness: 1e5 };
+    let (bodies, list, side) = packing(1751);
+    let space = PeriodicSpace::new(Vec3::repeat(side));
+    // f_i = −Σ_j k u n_ij over the touching pairs, summed here pair by pair
+    let mut expected = vec![Vec3::zeros(); bodies.x.len()];
+    let mut touching = 0;
+    for &(i, j) in &list.pairs {
+        let (i, j) = (i as usize, j as usize);
+        let d = space.delta(&bodies.x[i], &bodies.x[j]);
+        let u = bodies.r[i] + bodies.r[j] - d.norm();
+        if u > 0.0 {
+            let f = d / d.norm() * (law.stiffness * u);
+            expected[i] -= f;
+            expected[j] += f;
+            touching += 1;
+        }
+    }
+    assert!(touching > 1000, "{touching}");
+    let scale = expected.iter().map(|f| f.norm()).fold(0.0, f64::max);
+    let mut first: Option<Vec<Vec3>> = None;
+    for kernel in PairKernel::available() {
+        let (f, _, tally) = run::<LinearSpring, _, true>(&law, &space, 1751, kernel, false);
+        assert_eq!(tally.contacts, touching, "{kernel:?}");
+        for (a, b) in f.iter().zip(&expected) {
+            assert!(
+                (a - b).norm() <= 1e-12 * scale,
+                "{kernel:?}: {a} against {b}"
+            );
+        }
+        // every kernel runs it on the scalar path: the same bits
+        match &first {
+            None => first = Some(f),
+            Some(g) => assert_eq!(bits(&f), bits(g), "{kernel:?}"),
+        }
+    }
+}

@@ -19,7 +19,47 @@
 //! (the paper's `u_rn` of eq. 5 is `−u`), the approach rate `u̇` is positive when they move
 //! together (the paper's `v_rn` of eq. 8 with its sign reversed) and the normal force is
 //! positive when it pushes the spheres apart.
-
+//!
+//! # Adding a law
+//!
+//! One file, `src/contact/my_law.rs`, with the law's parameters and its force, its source cited
+//! in the doc comment:
+//!
+//! ```
+//! use sinterdem::contact::{ContactLaw, ContactState, LawContext, PairGeometry};
+//!
+//! /// A linear spring without damping or tension, `f = k_n u` for `u > 0` (Cundall & Strack
+//! /// 1979, eq. 1, without its dashpot).
+//! #[derive(Debug, Clone, Copy)]
+//! pub struct LinearSpring {
+//!     stiffness: f64,
+//! }
+//!
+//! impl ContactLaw for LinearSpring {
+//!     const NAME: &'static str = "linear_spring";
+//!     // it reads no history, and leaves none that a later law reads
+//!     const HISTORY: bool = false;
+//!     fn new(ctx: &LawContext) -> Self {
+//!         LinearSpring { stiffness: ctx.material.contact_stiffness }
+//!     }
+//!     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
+//!         if COMMIT {
+//!             s.prev_overlap = g.overlap;
+//!             s.touching = true;
+//!         }
+//!         self.stiffness * g.overlap.max(0.0)
+//!     }
+//! }
+//! ```
+//!
+//! and one line in the `contact_laws!` list at the end of this file,
+//! `LinearSpring => my_law::LinearSpring,` (with `pub mod my_law;` beside the others). Pipelines
+//! then name it (`contact: "linear_spring"`), `LAW_NAMES` lists it in the error for a misspelt
+//! name, and the force loop runs it generic over the law: no kernel file changes. The law runs
+//! on the scalar path of every kernel; `spring_dashpot` or `sintering` let the vector kernels
+//! take it four (eight) contacts at a time when it is one of those forms. The test
+//! `a_law_defined_outside_the_kernel_files_runs_in_the_force_loop` (`tests/pair_kernels.rs`)
+//! runs this law through the force loop.
 //!
 //! Switching laws (the temperature crosses `sintering_onset`): every law reads the same
 //! [`ContactState`], so a contact keeps its history.
