@@ -452,6 +452,7 @@ pub(super) fn block_pass<L: ContactLaw, S: Space, K: PairSink, const COMMIT: boo
         PairKernel::Avx512 => {
             return unsafe { block_pass_avx512::<L, S, K, COMMIT>(inp, slices, sink) };
         }
+        // SAFETY: as above, AVX2 is kept only where the machine has it
         PairKernel::Avx2 => {
             return unsafe { block_pass_avx2::<L, S, K, COMMIT>(inp, slices, sink) };
         }
