@@ -181,13 +181,20 @@ pub fn gravity_on(p: Res<StepParams>) -> bool {
     p.gravity.is_some()
 }
 
+/// A schedule whose systems run one after the other on the calling thread, as every schedule
+/// of the simulation does: the parallelism lives inside the systems (rayon over chunks).
+pub fn serial_schedule(label: impl ScheduleLabel) -> Schedule {
+    let mut schedule = Schedule::new(label);
+    schedule.set_executor(SingleThreadedExecutor::new());
+    schedule
+}
+
 /// The core step: sets, solver view, forces, integration, measurement.
 pub struct StepPlugin;
 
 impl Plugin for StepPlugin {
     fn build(&self, app: &mut App) {
-        let mut schedule = Schedule::new(PhysicsStep);
-        schedule.set_executor(SingleThreadedExecutor::new());
+        let mut schedule = serial_schedule(PhysicsStep);
         schedule.set_build_settings(bevy_ecs::schedule::ScheduleBuildSettings {
             ambiguity_detection: bevy_ecs::schedule::LogLevel::Error,
             ..Default::default()

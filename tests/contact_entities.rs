@@ -10,12 +10,7 @@ use sinterdem::process::StepMode;
 
 #[test]
 fn each_touching_pair_is_a_contact_entity_between_its_particles_with_the_solvers_force() {
-    let loaded = sinterdem::load_pipeline(
-        &common::project("tests/pipelines/small_die.ron"),
-        &["record.checkpoint_every=None".to_string()],
-    )
-    .unwrap();
-    let mut sim = sinterdem::Simulation::new(&loaded).unwrap();
+    let mut sim = common::test_sim("small_die.ron", &[]);
     let summary = sim.run(&mut ()).unwrap();
     let last = summary.samples.last().unwrap();
     let world = sim.app.world_mut();
@@ -50,12 +45,7 @@ fn each_touching_pair_is_a_contact_entity_between_its_particles_with_the_solvers
 
 #[test]
 fn contacts_are_mirrored_on_demand_between_records() {
-    let loaded = sinterdem::load_pipeline(
-        &common::project("tests/pipelines/small_die.ron"),
-        &["record.checkpoint_every=None".to_string()],
-    )
-    .unwrap();
-    let mut sim = sinterdem::Simulation::new(&loaded).unwrap();
+    let mut sim = common::test_sim("small_die.ron", &[]);
     sim.begin_phase(0);
     sim.advance(3000);
     let sample = sim.evaluate();

@@ -22,6 +22,19 @@ fn particles(sim: &mut Simulation) -> Vec<(Vec3, f64, Vec3)> {
     out.into_iter().map(|p| p.1).collect()
 }
 
+/// The small die recording its packings at the end of each phase and of the run into `out`.
+fn with_packings(out: &std::path::Path, overrides: &[&str]) -> Simulation {
+    let mut o = vec![
+        "record.packing=true",
+        "record.packing_phases=true",
+        "record.plots=false",
+    ];
+    o.extend_from_slice(overrides);
+    let mut sim = common::test_sim("small_die.ron", &o);
+    sinterdem::run::add_recorders(&mut sim, out).unwrap();
+    sim
+}
+
 fn bits(v: &Vec3) -> [u64; 3] {
     [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]
 }
@@ -29,19 +42,7 @@ fn bits(v: &Vec3) -> [u64; 3] {
 #[test]
 fn a_written_packing_reads_back_every_position_radius_and_velocity_to_the_last_bit() {
     let out = common::Scratch::new("packing-bits");
-    let path = common::project("tests/pipelines/small_die.ron");
-    let overrides: Vec<String> = [
-        "record.packing=true",
-        "record.packing_phases=true",
-        "record.plots=false",
-        "record.checkpoint_every=None",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let loaded = sinterdem::load_pipeline(&path, &overrides).unwrap();
-    let mut sim = Simulation::new(&loaded).unwrap();
-    sinterdem::run::add_recorders(&mut sim, &out).unwrap();
+    let mut sim = with_packings(&out, &[]);
     sim.run(&mut ()).unwrap();
     let expected = particles(&mut sim);
     let read = read_packing_csv(&out.join("small_die_packing.csv")).unwrap();
@@ -71,19 +72,7 @@ fn a_written_packing_reads_back_every_position_radius_and_velocity_to_the_last_b
 fn a_run_starts_from_the_packing_a_fill_wrote() {
     let out = common::Scratch::new("packing-reuse");
     let path = common::project("tests/pipelines/small_die.ron");
-    let overrides: Vec<String> = [
-        "record.packing=true",
-        "record.packing_phases=true",
-        "record.plots=false",
-        "record.csv=false",
-        "record.checkpoint_every=None",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let loaded = sinterdem::load_pipeline(&path, &overrides).unwrap();
-    let mut sim = Simulation::new(&loaded).unwrap();
-    sinterdem::run::add_recorders(&mut sim, &out).unwrap();
+    let mut sim = with_packings(&out, &["record.csv=false"]);
     let first = sim.run(&mut ()).unwrap();
     let fill = out.join("small_die_packing_filling.csv");
     // the settled packing is at rest

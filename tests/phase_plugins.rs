@@ -7,12 +7,7 @@ use sinterdem::phases::filling::FillingState;
 use sinterdem::phases::{PhaseCheck, PhaseClock, ProcessPhase};
 
 fn small_die() -> sinterdem::Simulation {
-    let loaded = sinterdem::load_pipeline(
-        &common::project("tests/pipelines/small_die.ron"),
-        &["record.checkpoint_every=None".to_string()],
-    )
-    .unwrap();
-    sinterdem::Simulation::new(&loaded).unwrap()
+    common::test_sim("small_die.ron", &[])
 }
 
 fn state(sim: &sinterdem::Simulation) -> ProcessPhase {
@@ -64,12 +59,7 @@ fn a_pressing_phase_ends_when_its_planned_steps_are_taken() {
 
 #[test]
 fn a_phase_of_zero_duration_is_over_before_its_first_step() {
-    let loaded = sinterdem::load_pipeline(
-        &common::project("tests/pipelines/small_die.ron"),
-        &["phases.2.duration=0.0".to_string()],
-    )
-    .unwrap();
-    let mut sim = sinterdem::Simulation::new(&loaded).unwrap();
+    let mut sim = common::test_sim("small_die.ron", &["phases.2.duration=0.0"]);
     sim.begin_phase(2);
     assert!(sim.app.world().resource::<PhaseClock>().over);
 }

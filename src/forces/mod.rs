@@ -53,6 +53,15 @@ pub struct SolverBodies {
 }
 
 impl SolverBodies {
+    /// The highest point of any particle, `max(z + r)` (0 without particles), m.
+    pub fn highest_point(&self) -> f64 {
+        self.x
+            .iter()
+            .zip(&self.r)
+            .map(|(x, r)| x.z + r)
+            .fold(0.0, f64::max)
+    }
+
     /// The solver view of a packing of spheres of `density` (kg/m³), with zero forces.
     pub fn from_packing(particles: &[crate::powder::ParticleInit], density: f64) -> Self {
         let volume = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r * r * r;

@@ -151,12 +151,7 @@ fn settling(
                 // gravity pre-stress before it counts as settled
                 fill.relaxing = true;
                 fill.gravity = 0.0;
-                let highest = bodies
-                    .x
-                    .iter()
-                    .zip(&bodies.r)
-                    .map(|(x, r)| x.z + r)
-                    .fold(0.0, f64::max);
+                let highest = bodies.highest_point();
                 if let Walls::Die(d) = &mut *walls {
                     d.geometry.top = d.geometry.top.max(highest * 1.05);
                 }
@@ -178,12 +173,7 @@ fn settling(
         *v = Vec3::zeros();
     }
     verlet.moved = None;
-    let top = bodies
-        .x
-        .iter()
-        .zip(&bodies.r)
-        .map(|(x, r)| x.z + r)
-        .fold(0.0, f64::max);
+    let top = bodies.highest_point();
     if let Walls::Die(d) = &mut *walls {
         if matches!(fill.method, FillMethod::Pour) {
             d.geometry.top = top;

@@ -19,7 +19,7 @@ pub mod pressing;
 
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
+use bevy_ecs::schedule::ScheduleLabel;
 use bevy_state::prelude::*;
 
 /// The schedule the driver runs after each advancing step: each phase's end condition.
@@ -147,9 +147,7 @@ pub struct PhasePlugins;
 
 impl Plugin for PhasePlugins {
     fn build(&self, app: &mut App) {
-        let mut schedule = Schedule::new(PhaseCheck);
-        schedule.set_executor(SingleThreadedExecutor::new());
-        app.add_schedule(schedule);
+        app.add_schedule(crate::step::serial_schedule(PhaseCheck));
         app.init_resource::<PhaseClock>();
         app.add_plugins((filling::FillingPlugin, pressing::PressingPlugin));
     }

@@ -38,7 +38,7 @@ use crate::measure::Sample;
 use crate::phases::ProcessPhase;
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
+use bevy_ecs::schedule::ScheduleLabel;
 use std::io;
 use std::sync::Mutex;
 
@@ -182,9 +182,7 @@ pub struct RecordPlugin;
 
 impl Plugin for RecordPlugin {
     fn build(&self, app: &mut App) {
-        let mut schedule = Schedule::new(Record);
-        schedule.set_executor(SingleThreadedExecutor::new());
-        app.add_schedule(schedule);
+        app.add_schedule(crate::step::serial_schedule(Record));
         app.configure_sets(
             Record,
             (RecordSet::Mirror, RecordSet::Measure, RecordSet::Write).chain(),

@@ -95,3 +95,16 @@ pub fn run_into(tag: &str, file: &str, overrides: &[&str]) -> Scratch {
     sinterdem::run::run_pipeline(&loaded, &opts, &mut ()).unwrap_or_else(|e| panic!("{e}"));
     out
 }
+
+/// `file` of `tests/pipelines/` loaded with `overrides` and no periodic checkpoint.
+pub fn test_pipeline(file: &str, overrides: &[&str]) -> sinterdem::LoadedPipeline {
+    let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    o.push("record.checkpoint_every=None".to_string());
+    sinterdem::load_pipeline(&project("tests/pipelines").join(file), &o)
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A simulation of `file` of `tests/pipelines/` with `overrides`.
+pub fn test_sim(file: &str, overrides: &[&str]) -> Simulation {
+    Simulation::new(&test_pipeline(file, overrides)).unwrap_or_else(|e| panic!("{e}"))
+}
