@@ -718,7 +718,19 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                 }
             }
         }
-        Powder::File(_) | Powder::Particles(_) => {}
+        Powder::Particles(rows) => {
+            let v = crate::powder::from_rows(rows);
+            if v.is_empty() {
+                return Err(err("powder", "Particles([...]) holds no particle".into()));
+            }
+            if let Some(k) = v
+                .iter()
+                .position(|q| !(q.radius > 0.0 && q.radius.is_finite()))
+            {
+                return Err(err("powder", format!("particle {k} needs a positive radius")));
+            }
+        }
+        Powder::File(_) => {}
     }
     match &p.container {
         Container::Die { diameter } => positive("container.diameter", *diameter)?,

@@ -122,23 +122,8 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
             }
             crate::powder::read_packing_csv(&path)?
         }
-        Powder::Particles(rows) => {
-            let v = crate::powder::from_rows(rows);
-            if v.is_empty() {
-                return Err(
-                    field_err("powder", "Particles([...]) holds no particle".into()).into(),
-                );
-            }
-            if let Some(k) = v
-                .iter()
-                .position(|q| !(q.radius > 0.0 && q.radius.is_finite()))
-            {
-                return Err(
-                    field_err("powder", format!("particle {k} needs a positive radius")).into(),
-                );
-            }
-            v
-        }
+        // checked by the pipeline's validation (`config::validate`): not empty, radii positive
+        Powder::Particles(rows) => crate::powder::from_rows(rows),
     };
     if !matches!(p.powder, Powder::Particles(_)) {
         spatial_order(&mut particles);
