@@ -26,7 +26,7 @@ pub(super) struct Grid<'a> {
 
 /// A vector in the cell grid's axes: the grid's axis k is the physical axis 2 − k (its own
 /// inverse). The cells' memory order runs fastest along the grid's last axis, so the grid's cells
-/// follow the particles' numbering (`sim::spatial_order`: x fastest, then y, then z): the cells
+/// follow the particles' numbering (`sim::setup::spatial_order`: x fastest, then y, then z): the cells
 /// scanned in order meet their particles' rows in about increasing order, and the rebuild's
 /// scatter of the pairs into rows stays local. Distances are summed in the physical order (x,
 /// y, z), so the list is the same pairs as a grid in the physical axes finds.
