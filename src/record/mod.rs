@@ -194,6 +194,7 @@ impl Plugin for RecordPlugin {
 }
 
 /// A recorder as a plugin: the sink becomes a resource and one system writes every tick to it.
+/// One sink of each type (the plugin is unique per `R`).
 pub struct RecorderPlugin<R: Recorder> {
     sink: Mutex<Option<R>>,
 }
@@ -224,9 +225,6 @@ impl<R: Recorder> Plugin for RecorderPlugin<R> {
             app.add_plugins(SnapshotPlugin);
         }
         app.add_systems(Record, write_tick::<R>.in_set(RecordSet::Write));
-    }
-    fn is_unique(&self) -> bool {
-        false
     }
 }
 
