@@ -727,7 +727,10 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                 .iter()
                 .position(|q| !(q.radius > 0.0 && q.radius.is_finite()))
             {
-                return Err(err("powder", format!("particle {k} needs a positive radius")));
+                return Err(err(
+                    "powder",
+                    format!("particle {k} needs a positive radius"),
+                ));
             }
         }
         Powder::File(_) => {}
