@@ -60,3 +60,74 @@ fn the_csv_gains_a_mean_neck_radius_column_that_grows_while_sintering() {
     assert_eq!(mean, last.extra[0].1);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Raises the interrupt flag once the run is `after` progress steps into the sintering hold.
+struct StopInHold {
+    flag: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    after: u64,
+    first: Option<u64>,
+}
+
+impl sinterdem::sim::Progress for StopInHold {
+    fn update(&mut self, phase: sinterdem::phases::ProcessPhase, _: f64, done: u64, _: u64) {
+        if phase == sinterdem::phases::ProcessPhase::Sintering {
+            let first = *self.first.get_or_insert(done);
+            if done >= first + self.after {
+                self.flag.store(2, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// The small hot press with the plugin into `out`, from `resume` if given, stopped in the
+/// hold if `stop` is.
+fn hot_press_with_necks(
+    out: &std::path::Path,
+    resume: Option<&std::path::Path>,
+    stop: Option<&mut StopInHold>,
+) -> Result<sinterdem::sim::RunSummary, sinterdem::Error> {
+    let overrides = ["record.plots=false".to_string()];
+    let loaded = sinterdem::load_pipeline(&small_hot_press(), &overrides).unwrap();
+    let mut sim = Simulation::new(&loaded).unwrap();
+    if let Some(ck) = resume {
+        let checkpoint = sinterdem::checkpoint::read(ck).unwrap();
+        sim.restore(checkpoint, ck).unwrap();
+    }
+    sinterdem::run::add_recorders(&mut sim, out).unwrap();
+    sim.add_plugins(sinterdem_necks::MeanNeckRadiusPlugin);
+    sim.checkpoint_path = Some(out.join("small_hot_press.checkpoint"));
+    match stop {
+        Some(s) => {
+            sim.interrupt = Some(s.flag.clone());
+            sim.run(s)
+        }
+        None => sim.run(&mut ()),
+    }
+}
+
+#[test]
+fn a_resumed_run_writes_the_plugins_column_as_the_uninterrupted_run_does() {
+    let dir = |tag: &str| {
+        let d = std::env::temp_dir().join(format!("sinterdem-necks-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    };
+    let (full, first, second) = (dir("full"), dir("first"), dir("second"));
+    hot_press_with_necks(&full, None, None).unwrap();
+    let mut stop = StopInHold {
+        flag: Default::default(),
+        after: 3000,
+        first: None,
+    };
+    let stopped = hot_press_with_necks(&first, None, Some(&mut stop));
+    assert!(matches!(stopped, Err(sinterdem::Error::Interrupted { .. })));
+    let ck = first.join("small_hot_press.checkpoint");
+    hot_press_with_necks(&second, Some(&ck), None).unwrap();
+    let csv = |d: &std::path::Path| std::fs::read_to_string(d.join("small_hot_press.csv")).unwrap();
+    // the samples before the checkpoint come back with their column from the checkpoint
+    assert_eq!(csv(&full), csv(&second));
+    for d in [full, first, second] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
