@@ -132,3 +132,60 @@ fn process_series_matches_the_golden_recording() {
         }
     }
 }
+
+/// A measurement plugin of the test's own: twice the relative density, as a column.
+struct TwiceDensity;
+
+impl bevy_app::Plugin for TwiceDensity {
+    fn build(&self, app: &mut bevy_app::App) {
+        use bevy_ecs::prelude::*;
+        use sinterdem::record::{Record, RecordSet, live_sample};
+        fn twice(mut s: ResMut<sinterdem::measure::Sample>) {
+            let v = 2.0 * s.relative_density;
+            s.extra.push(("twice_density".into(), v));
+        }
+        app.add_systems(Record, twice.run_if(live_sample).in_set(RecordSet::Measure));
+    }
+}
+
+#[test]
+fn a_plugins_column_reaches_the_csv_and_the_mcap_process_messages() {
+    let out = common::Scratch::new("rec-extra");
+    let mut sim = common::test_sim(
+        "small_die.ron",
+        &[
+            "record.mcap=true",
+            "record.rerun=false",
+            "record.plots=false",
+        ],
+    );
+    sinterdem::run::add_recorders(&mut sim, &out).unwrap();
+    sim.add_plugins(TwiceDensity);
+    let summary = sim.run(&mut ()).unwrap();
+    let json = |d: &[u8]| serde_json::from_slice::<serde_json::Value>(d).unwrap();
+    let process: Vec<serde_json::Value> = messages(&out.join("small_die.mcap"))
+        .iter()
+        .filter(|m| m.0 == "/process")
+        .map(|m| json(&m.1))
+        .collect();
+    assert_eq!(process.len(), summary.samples.len());
+    for (m, s) in process.iter().zip(&summary.samples) {
+        let v = m["extra"]["twice_density"].as_f64().unwrap();
+        // serde_json's reader rounds the last bit its own way (no `float_roundtrip`)
+        let x = 2.0 * s.relative_density;
+        assert!((v - x).abs() <= 2.0 * f64::EPSILON * x, "{v} against {x}");
+        assert_eq!(s.extra, vec![("twice_density".to_string(), x)]);
+    }
+    let csv = std::fs::read_to_string(out.join("small_die.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"twice_density"));
+}
+
+#[test]
+fn without_plugins_the_mcap_process_messages_carry_no_extra_object() {
+    let out = run_small_die("no-extra");
+    let msgs = messages(&out.join("small_die.mcap"));
+    let m = msgs.iter().find(|m| m.0 == "/process").unwrap();
+    let v = serde_json::from_slice::<serde_json::Value>(&m.1).unwrap();
+    assert!(v.get("extra").is_none(), "{v}");
+}

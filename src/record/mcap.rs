@@ -5,7 +5,7 @@ use crate::math::row_major;
 use crate::measure::{FieldCell, Sample};
 use crate::phases::ProcessPhase;
 use sinterdem_mcap::McapRecorder;
-use sinterdem_mcap::serde_json::{Value, json};
+use sinterdem_mcap::serde_json::{self, Value, json};
 use std::io;
 use std::path::Path;
 
@@ -44,9 +44,10 @@ fn cells(c: &[FieldCell]) -> Value {
     )
 }
 
-/// The `/process` message of a sample (`docs/model.md`, Recordings).
+/// The `/process` message of a sample (`docs/model.md`, Recordings), with an `extra` object of
+/// the columns plugins added when there are any.
 pub fn process_json(s: &Sample) -> Value {
-    json!({
+    let mut v = json!({
         "time": s.time,
         "step": s.step,
         "phase": s.phase,
@@ -65,7 +66,16 @@ pub fn process_json(s: &Sample) -> Value {
         "wall_traction": s.wall_traction,
         "elastic_energy": s.elastic_energy,
         "fields": {"layers": cells(&s.fields.layers), "rings": cells(&s.fields.rings)},
-    })
+    });
+    if !s.extra.is_empty() {
+        let extra: serde_json::Map<String, Value> = s
+            .extra
+            .iter()
+            .map(|(name, x)| (name.clone(), json!(x)))
+            .collect();
+        v["extra"] = Value::Object(extra);
+    }
+    v
 }
 
 impl Recorder for McapSink {

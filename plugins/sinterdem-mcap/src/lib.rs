@@ -43,7 +43,8 @@ pub const PROCESS_SCHEMA: &str = r#"{
     "kinetic_energy": {"type": "number", "description": "J, mass-scaled system"},
     "stress_axial": {"type": "number"},
     "stress_radial": {"type": "number"},
-    "fields": {"type": "object"}
+    "fields": {"type": "object"},
+    "extra": {"type": "object", "additionalProperties": {"type": "number"}, "description": "what plugins measured, by column name (present when some plugin adds a column)"}
   }
 }"#;
 
