@@ -16,8 +16,6 @@ pub struct StepParams {
     pub dt: f64,
     /// Mass scaling S (inertia m·S, gravity on m).
     pub mass_scaling: f64,
-    /// √S (the dashpots' √(m S) from the unscaled √m).
-    pub sqrt_mass_scaling: f64,
     /// Gravity along −z on the unscaled mass, m/s² (`None`: off).
     pub gravity: Option<f64>,
     /// The pair kernel of the force loop.
@@ -43,12 +41,16 @@ impl StepParams {
         StepParams {
             dt,
             mass_scaling,
-            sqrt_mass_scaling: mass_scaling.sqrt(),
             gravity,
             kernel: execution.kernel(),
             threads: execution.threads(),
             history: true,
         }
+    }
+
+    /// √S (the dashpots' √(m S) from the unscaled √m).
+    pub fn sqrt_mass_scaling(&self) -> f64 {
+        self.mass_scaling.sqrt()
     }
 
     /// Whether the integration takes four particles at a time (where the pair kernel is a

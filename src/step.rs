@@ -160,6 +160,8 @@ pub struct SpecimenInfo {
     pub solid_volume: f64,
     /// Mean radius, m.
     pub mean_radius: f64,
+    /// Smallest and largest radius, m.
+    pub radii: (f64, f64),
     /// Number of stress-field layers and rings.
     pub fields: (usize, usize),
 }

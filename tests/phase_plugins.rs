@@ -83,7 +83,7 @@ fn every_stage_reads_one_set_of_step_parameters_built_from_the_phases_plan_and_t
         let plan = &sim.plans[1];
         assert_eq!(p.dt, plan.dt);
         assert_eq!(p.mass_scaling, plan.mass_scaling);
-        assert_eq!(p.sqrt_mass_scaling, plan.mass_scaling.sqrt());
+        assert_eq!(p.sqrt_mass_scaling(), plan.mass_scaling.sqrt());
         assert_eq!(p.gravity, None);
         assert_eq!((p.kernel, p.threads), (PairKernel::Scalar, 1));
         // a cold die never sinters and no contact has a neck: no history is kept

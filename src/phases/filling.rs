@@ -82,14 +82,12 @@ fn begin_filling(
     walls: Res<Walls>,
     params: Res<StepParams>,
     settings: Res<super::PhaseSettings>,
-    radii: Query<&crate::components::Radius>,
 ) {
     let crate::config::Phase::Filling { method, .. } = &settings.0 else {
         return;
     };
     let method = *method;
-    let r_min = radii.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
-    let r_max = radii.iter().map(|r| r.0).fold(0.0, f64::max);
+    let (r_min, r_max) = info.radii;
     let m = &material.0;
     let v_t = FillScales::new(
         r_min,

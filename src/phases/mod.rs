@@ -30,8 +30,6 @@ pub struct PhaseCheck;
 /// budget), whether it is over, and what it warns of at its end.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct PhaseClock {
-    /// Index of the phase in the pipeline.
-    pub index: usize,
     /// Advancing steps taken in the phase.
     pub steps: u64,
     /// Steps the plan gives it (a filling's budget).

@@ -112,6 +112,7 @@ impl Simulation {
             walls,
             solid_volume: vs,
             r_min,
+            r_max,
             mean_radius,
             ..
         } = specimen;
@@ -131,6 +132,7 @@ impl Simulation {
         app.insert_resource(SpecimenInfo {
             solid_volume: vs,
             mean_radius,
+            radii: (r_min, r_max),
             fields: (p.record.layers, p.record.rings),
         });
         let world = app.world_mut();
@@ -250,20 +252,28 @@ impl Simulation {
         self.set_step_params(k);
         // the phase's own set-up runs on entering its state (`OnEnter`); the punch controller
         // carries its state across phases: the control is continuous
+        self.insert_phase(k, 0);
         let world = self.app.world_mut();
-        world.insert_resource(PhaseClock {
-            index: k,
-            steps: 0,
-            planned: plan.steps,
-            over: plan.steps == 0,
-            warnings: Vec::new(),
-        });
-        world.insert_resource(PhaseSettings(ph.clone()));
         world
             .resource_mut::<NextState<ProcessPhase>>()
             .set(plan.name);
         world.run_schedule(StateTransition);
         self.refresh_bodies();
+    }
+
+    /// The resources of phase `k` that its plugins read, `steps` into it: its clock (over once
+    /// the plan's steps are taken) and its settings.
+    fn insert_phase(&mut self, k: usize, steps: u64) {
+        let planned = self.plans[k].steps;
+        let settings = PhaseSettings(self.pipeline.phases[k].clone());
+        let world = self.app.world_mut();
+        world.insert_resource(PhaseClock {
+            steps,
+            planned,
+            over: steps >= planned,
+            warnings: Vec::new(),
+        });
+        world.insert_resource(settings);
     }
 
     /// The [`StepParams`] of phase `k`: its plan's time step and mass scaling, its gravity,
@@ -411,14 +421,8 @@ impl Simulation {
         world.insert_resource(ck.process);
         world.insert_resource(SolverBodies::default());
         let k = ck.cursor.phase;
-        world.insert_resource(PhaseClock {
-            index: k,
-            steps: ck.cursor.step_in_phase,
-            planned: self.plans[k].steps,
-            over: ck.cursor.step_in_phase >= self.plans[k].steps,
-            warnings: Vec::new(),
-        });
-        world.insert_resource(PhaseSettings(self.pipeline.phases[k].clone()));
+        self.insert_phase(k, ck.cursor.step_in_phase);
+        let world = self.app.world_mut();
         world
             .resource_mut::<NextState<ProcessPhase>>()
             .set(ck.state);
