@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// First bytes of every checkpoint file.
-pub const MAGIC: &[u8; 16] = b"SINTERDEM-CKPT1\n";
+pub const MAGIC: &[u8; 16] = b"SINTERDEM-CKPT2\n";
 
 /// One particle's state.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -47,6 +47,8 @@ pub struct SavedParticle {
     pub x: Vec3,
     /// Velocity, m/s.
     pub v: Vec3,
+    /// Angular velocity, rad/s.
+    pub w: Vec3,
     /// Force of the last step, N.
     pub f: Vec3,
     /// Radius, m.
@@ -169,9 +171,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let bad = |msg: String| InputError::new(path, 0, 0, "--resume", msg);
     let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read the checkpoint: {e}")))?;
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-        return Err(bad(
-            "not a sinterdem checkpoint (the file does not start with SINTERDEM-CKPT1)".into(),
-        ));
+        let older = bytes.starts_with(b"SINTERDEM-CKPT");
+        return Err(bad(if older {
+            "the checkpoint is of an older format than this sinterdem reads (SINTERDEM-CKPT2)"
+                .into()
+        } else {
+            "not a sinterdem checkpoint (the file does not start with SINTERDEM-CKPT2)".into()
+        }));
     }
     let ck: Checkpoint = postcard::from_bytes(&bytes[MAGIC.len()..]).map_err(|e| {
         bad(format!(
@@ -195,16 +201,18 @@ pub(crate) fn save_particles(world: &mut bevy_ecs::world::World) -> Vec<SavedPar
             &ParticleIndex,
             &Position,
             &Velocity,
+            &AngularVelocity,
             &Force,
             &Radius,
             &Mass,
             Option<&ExternalForce>,
         )>()
         .iter(world)
-        .map(|(i, x, v, f, r, m, e)| SavedParticle {
+        .map(|(i, x, v, w, f, r, m, e)| SavedParticle {
             index: i.0,
             x: x.0,
             v: v.0,
+            w: w.0,
             f: f.0,
             r: r.0,
             m: m.0,
@@ -241,6 +249,7 @@ pub(crate) fn load_particles(
         ent.insert((
             Position(p.x),
             Velocity(p.v),
+            AngularVelocity(p.w),
             Force(p.f),
             Radius(p.r),
             Mass(p.m),

@@ -22,6 +22,13 @@ pub struct Position(pub Vec3);
 #[component(summary_tick)]
 pub struct Velocity(pub Vec3);
 
+/// Angular velocity ω, rad/s (half-step, as [`Velocity`]). It changes only under the torques
+/// of tangential contact forces (friction, rolling resistance, neck shear): spheres' orientations
+/// are not tracked, so without those forces it is carried unchanged.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+#[component(summary_tick)]
+pub struct AngularVelocity(pub Vec3);
+
 /// Resultant force of the last step (eq. 2), N.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct Force(pub Vec3);

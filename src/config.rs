@@ -85,6 +85,34 @@ pub struct Material {
     /// Default 0.01.
     #[serde(default = "default_min_neck")]
     pub min_neck_radius: f64,
+    /// Coulomb friction coefficient μ of particle–particle contacts, ≥ 0. Default 0
+    /// (frictionless, the paper's model).
+    #[serde(default)]
+    pub friction: f64,
+    /// Coulomb friction coefficient μ_w of particle–wall contacts (die wall, punches, floor),
+    /// ≥ 0. Default 0.
+    #[serde(default)]
+    pub wall_friction: f64,
+    /// Rolling resistance coefficient μ_r (a length fraction of R*: the resisting torque is
+    /// μ_r R* F_n), ≥ 0. Default 0.
+    #[serde(default)]
+    pub rolling_friction: f64,
+    /// Tangential over normal stiffness k_t / k_n of the tangential spring, > 0. Default 2/7,
+    /// at which a linear contact's tangential and normal oscillations of a sphere have the same
+    /// period.
+    #[serde(default = "default_tangential_stiffness")]
+    pub tangential_stiffness: f64,
+}
+
+impl Material {
+    /// Any contact carries tangential forces (μ, μ_w or μ_r above 0): particles then rotate.
+    pub fn has_tangential(&self) -> bool {
+        self.friction > 0.0 || self.wall_friction > 0.0 || self.rolling_friction > 0.0
+    }
+}
+
+fn default_tangential_stiffness() -> f64 {
+    2.0 / 7.0
 }
 
 fn default_dihedral() -> f64 {
@@ -155,7 +183,8 @@ pub enum Powder {
     /// Particles read from a CSV file (`x,y,z,r` and optionally `vx,vy,vz`, SI, header line,
     /// `#` comments); a relative path is relative to the pipeline file.
     File(PathBuf),
-    /// Particles given inline: `(x, y, z, r)` or `(x, y, z, r, vx, vy, vz)`, SI.
+    /// Particles given inline: `(x, y, z, r)`, `(x, y, z, r, vx, vy, vz)` or
+    /// `(x, y, z, r, vx, vy, vz, wx, wy, wz)`, SI (angular velocity in rad/s).
     Particles(Vec<ParticleRow>),
 }
 
@@ -167,6 +196,8 @@ pub enum ParticleRow {
     AtRest(f64, f64, f64, f64),
     /// Position (m), radius (m) and velocity (m/s).
     Moving(f64, f64, f64, f64, f64, f64, f64),
+    /// Position (m), radius (m), velocity (m/s) and angular velocity (rad/s).
+    Spinning(f64, f64, f64, f64, f64, f64, f64, f64, f64, f64),
 }
 
 /// Particle radius distributions, all in metres.
@@ -204,8 +235,13 @@ pub enum Container {
     Die { diameter: f64 },
     /// Periodic box spanning [0, lx) × [0, ly) × [0, lz), m.
     PeriodicBox { size: (f64, f64, f64) },
-    /// No walls.
-    Open,
+    /// No walls (`Open`), or open space above a rigid plate at z = 0 (`Open(floor: true)`)
+    /// with the punches' contact law and `wall_friction`.
+    Open {
+        /// A rigid plate at z = 0. Default false.
+        #[serde(default)]
+        floor: bool,
+    },
 }
 
 /// Time integration (central differences with mass scaling).
@@ -587,18 +623,18 @@ pub fn parse_pipeline(
     let options = ron::Options::default()
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-    let pipeline: Pipeline = options.from_str(&source).map_err(|e| {
+    let (parsed, inserted) = open_with_parentheses(&source);
+    let pipeline: Pipeline = options.from_str(&parsed).map_err(|e| {
         let mut field = crate::error::field_from_ron_message(&e.code.to_string());
-        if field.is_empty() {
-            field = crate::error::field_before(&source, e.span.start.line, e.span.start.col);
+        let (line, mut col) = (e.span.start.line, e.span.start.col);
+        if inserted.is_some_and(|(l, c)| l == line && col > c) {
+            // a column of the text as written
+            col -= 2;
         }
-        InputError::new(
-            path,
-            e.span.start.line,
-            e.span.start.col,
-            &field,
-            e.code.to_string(),
-        )
+        if field.is_empty() {
+            field = crate::error::field_before(&source, line, col);
+        }
+        InputError::new(path, line, col, &field, e.code.to_string())
     })?;
     let loaded = LoadedPipeline {
         pipeline,
@@ -607,6 +643,50 @@ pub fn parse_pipeline(
     };
     validate(&loaded)?;
     Ok(loaded)
+}
+
+/// `container: Open` written as `container: Open()`, so that the container's struct variant
+/// `Open(floor: ...)` also reads the bare name; and where `()` was inserted (line and column,
+/// 1-based, of the character after `Open`), for the columns of error messages.
+fn open_with_parentheses(source: &str) -> (std::borrow::Cow<'_, str>, Option<(usize, usize)>) {
+    let bytes = source.as_bytes();
+    let mut from = 0;
+    while let Some(k) = source[from..].find("container") {
+        let start = from + k;
+        from = start + "container".len();
+        let before_ok =
+            start == 0 || !(bytes[start - 1].is_ascii_alphanumeric() || bytes[start - 1] == b'_');
+        let mut at = from;
+        let skip = |mut at: usize| {
+            while at < bytes.len() && bytes[at].is_ascii_whitespace() {
+                at += 1;
+            }
+            at
+        };
+        at = skip(at);
+        if !before_ok || at >= bytes.len() || bytes[at] != b':' {
+            continue;
+        }
+        at = skip(at + 1);
+        if !source[at..].starts_with("Open") {
+            continue;
+        }
+        let end = at + "Open".len();
+        if end < bytes.len() && (bytes[end].is_ascii_alphanumeric() || bytes[end] == b'_') {
+            continue;
+        }
+        if skip(end) < bytes.len() && bytes[skip(end)] == b'(' {
+            return (source.into(), None);
+        }
+        let line = source[..end].matches('\n').count() + 1;
+        let col = end - source[..end].rfind('\n').map_or(0, |p| p + 1) + 1;
+        let mut out = String::with_capacity(source.len() + 2);
+        out.push_str(&source[..end]);
+        out.push_str("()");
+        out.push_str(&source[end..]);
+        return (out.into(), Some((line, col)));
+    }
+    (source.into(), None)
 }
 
 /// Semantic checks (`docs/model.md`, Pipeline files): sizes and durations positive, temperatures above 0 K, ...
@@ -689,6 +769,10 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
             ),
         ));
     }
+    non_negative("material.friction", m.friction)?;
+    non_negative("material.wall_friction", m.wall_friction)?;
+    non_negative("material.rolling_friction", m.rolling_friction)?;
+    positive("material.tangential_stiffness", m.tangential_stiffness)?;
     match &p.powder {
         Powder::Powder { count, radius } => {
             if *count == 0 {
@@ -742,7 +826,7 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                 positive("container.size", v)?;
             }
         }
-        Container::Open => {}
+        Container::Open { .. } => {}
     }
     validate_integrator(&p.integrator, "integrator", &err)?;
     match p.record.checkpoint_every {
@@ -789,7 +873,7 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                             format!("must be in (0, 0.74), got {target_density}"),
                         ));
                     }
-                    if matches!(p.container, Container::Open) {
+                    if matches!(p.container, Container::Open { .. }) {
                         return Err(err(
                             &format!("{base}.method"),
                             "Contract needs walls: use a Die or a PeriodicBox container".into(),

@@ -1,7 +1,7 @@
 //! Containers: the die with its punches, the periodic box, open space; and the control law of
 //! the pressure-controlled top punch.
 
-use crate::forces::{DieGeometry, WallTally};
+use crate::forces::{DieGeometry, WallSprings, WallTally};
 use crate::math::Vec3;
 use crate::neighbour::PeriodicSpace;
 use bevy_ecs::prelude::*;
@@ -15,6 +15,18 @@ pub enum Walls {
     Periodic(PeriodicSpace),
     /// No walls.
     Open,
+    /// Open space above a rigid plate at z = 0 (the bottom punch's contact law and
+    /// `wall_friction`).
+    Floor(FloorState),
+}
+
+/// The floor of an open container.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct FloorState {
+    /// Tangential springs of the floor contacts.
+    pub springs: WallSprings,
+    /// Floor sums of the last force pass (the floor's force is `bottom_force`).
+    pub last: WallTally,
 }
 
 impl Walls {
@@ -27,7 +39,7 @@ impl Walls {
         match self {
             Walls::Die(d) => Some(d.area() * d.geometry.top),
             Walls::Periodic(p) => Some(p.size.x * p.size.y * p.size.z),
-            Walls::Open => None,
+            Walls::Open | Walls::Floor(_) => None,
         }
     }
 }
@@ -41,6 +53,8 @@ pub struct DieState {
     pub servo: PunchServo,
     /// Wall sums of the last force pass.
     pub last: WallTally,
+    /// Tangential springs of the wall contacts (empty without wall friction).
+    pub springs: WallSprings,
 }
 
 impl DieState {
@@ -183,6 +197,7 @@ pub fn outside(walls: &Walls, x: &Vec3, margin: f64) -> bool {
                 || x.z < -margin
                 || x.z > g.top + margin
         }
+        Walls::Floor(_) => x.z < -margin,
         Walls::Periodic(_) | Walls::Open => false,
     }
 }

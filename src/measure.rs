@@ -36,12 +36,19 @@ pub struct Sample {
     pub coordination: f64,
     /// Particle pairs touching or bonded.
     pub contacts: usize,
-    /// Kinetic energy of the simulated (mass-scaled) system, J.
+    /// Translational kinetic energy of the simulated (mass-scaled) system, J.
     pub kinetic_energy: f64,
+    /// Rotational kinetic energy ½ Σ I S ω² of the simulated system, `I = 2/5 m r²`, J.
+    pub rotational_energy: f64,
     /// Elastic energy stored in the contact springs, J.
     pub elastic_energy: f64,
     /// Total normal force on the die wall over its contact area π D H, Pa (compression positive).
     pub wall_traction: f64,
+    /// Force of the particles on the bottom punch (or the floor) over the die area, Pa (0
+    /// without a die).
+    pub bottom_punch_stress: f64,
+    /// [`asymmetry`] of the specimen stress `stress`.
+    pub stress_asymmetry: f64,
     /// Largest overlap relative to the smaller radius.
     pub max_relative_overlap: f64,
     /// Stress, density and coordination fields over layers and rings.
@@ -207,24 +214,32 @@ pub struct StressResult {
 /// `F = −f n` (n from i to j, f > 0 repulsive), `s_i = n (r_i − u/2)`, `s_j = −n (r_j − u/2)`,
 /// so `s_i ⊗ F_i + s_j ⊗ F_j = L ⊗ F_i` with the branch vector `L = x_j − x_i` (eq. 26):
 /// compression is negative.
+///
+/// With tangential forces (`vectors`: each pair's force on j of the last evaluating pass,
+/// [`crate::forces::frictional::PairOut`]) the whole force vector enters; the tensors are then
+/// not symmetric in general (see [`asymmetry`]).
 pub fn stresses<S: Space>(
     space: &S,
     bodies: &SolverBodies,
     contacts: &ContactList,
-    die: Option<(&DieGeometry, &KelvinVoigt)>,
+    walls: WallContacts,
     mass_scaling: f64,
     stiffness: f64,
 ) -> StressResult {
+    let vectors = (contacts.pair_out.len() == contacts.pairs.len()
+        && !contacts.tangential.is_empty())
+    .then_some(&contacts.pair_out[..]);
     let n = bodies.x.len();
     let mut particle = vec![Mat3::zeros(); n];
     let mut contact_count = vec![0u32; n];
     let mut branch_sum = Mat3::zeros();
     let mut elastic = 0.0;
-    for ((&(i, j), &f), st) in contacts
+    for (p, ((&(i, j), &f), st)) in contacts
         .pairs
         .iter()
         .zip(&contacts.force)
         .zip(&contacts.state)
+        .enumerate()
     {
         let (i, j) = (i as usize, j as usize);
         let d = space.delta(&bodies.x[i], &bodies.x[j]);
@@ -236,7 +251,10 @@ pub fn stresses<S: Space>(
         let nv = d / dist;
         contact_count[i] += 1;
         contact_count[j] += 1;
-        let fi = -nv * f;
+        let fi = match vectors {
+            Some(out) => -out[p].force,
+            None => -nv * f,
+        };
         let si = nv * (bodies.r[i] - 0.5 * u);
         let sj = -nv * (bodies.r[j] - 0.5 * u);
         particle[i] += si * fi.transpose();
@@ -246,16 +264,32 @@ pub fn stresses<S: Space>(
         elastic += 0.5 * stiffness * e * e;
     }
     let mut die_force = 0.0;
-    if let Some((g, law)) = die {
-        die_wall_contacts(g, law, bodies, mass_scaling, |i, wall, s, fv, u| {
-            let c = s * fv.transpose();
-            particle[i] += c;
-            branch_sum += c;
-            elastic += 0.5 * stiffness * u * u;
-            if wall == crate::forces::WallKind::Die {
-                die_force += fv.norm();
+    let listed = matches!(walls, WallContacts::Listed(_));
+    let mut wall = |i: usize, wall: crate::forces::WallKind, s: Vec3, fv: Vec3, u: f64| {
+        let c = s * fv.transpose();
+        particle[i] += c;
+        branch_sum += c;
+        elastic += 0.5 * stiffness * u * u;
+        if wall == crate::forces::WallKind::Die {
+            die_force += if listed {
+                // the normal part of a force with a tangential one
+                fv.dot(&s).abs() / s.norm()
+            } else {
+                fv.norm()
+            };
+        }
+    };
+    match walls {
+        WallContacts::None => {}
+        WallContacts::Die(g, law) => die_wall_contacts(g, law, bodies, mass_scaling, &mut wall),
+        WallContacts::Floor(law) => {
+            crate::forces::floor_contacts_of(law, bodies, 0..n, mass_scaling, &mut wall)
+        }
+        WallContacts::Listed(list) => {
+            for c in list {
+                wall(c.particle as usize, c.wall, c.lever, c.force, c.overlap);
             }
-        });
+        }
     }
     let mut particle_sum = Mat3::zeros();
     for (k, p) in particle.iter_mut().enumerate() {
@@ -273,6 +307,31 @@ pub fn stresses<S: Space>(
     }
 }
 
+/// The wall contacts a stress measurement adds.
+#[derive(Debug, Clone, Copy)]
+pub enum WallContacts<'a> {
+    /// None (periodic box, open space).
+    None,
+    /// The die's, frictionless (computed again from the positions).
+    Die(&'a DieGeometry, &'a KelvinVoigt),
+    /// The floor's, frictionless (computed again).
+    Floor(&'a KelvinVoigt),
+    /// As the last evaluating pass with tangential forces listed them.
+    Listed(&'a [crate::forces::WallContact]),
+}
+
+/// How far a stress tensor is from symmetric: `‖(σ − σᵀ)/2‖ / ‖σ‖` (Frobenius norms; 0 for a
+/// zero tensor). Without tangential forces every contact's term is symmetric and this is 0; with
+/// them it measures how far the particles are from rotational equilibrium (Bagi 1996, where a
+/// static packing has a symmetric average stress).
+pub fn asymmetry(s: &Mat3) -> f64 {
+    let size = s.norm();
+    if size == 0.0 {
+        return 0.0;
+    }
+    (0.5 * (s - s.transpose())).norm() / size
+}
+
 /// Volume of a sphere of radius `r`, m³.
 #[inline]
 pub fn sphere_volume(r: f64) -> f64 {
@@ -283,6 +342,28 @@ pub fn sphere_volume(r: f64) -> f64 {
 /// central-difference scheme keeps half-step velocities, so `v_n = v_{n−1/2} + F_n/(m S) Δt/2`.
 pub fn kinetic_energy(bodies: &SolverBodies, mass_scaling: f64) -> f64 {
     kinetic_energy_at(bodies, mass_scaling, 0.0)
+}
+
+/// Rotational kinetic energy ½ Σ I S ω², `I = 2/5 m r²` (a solid sphere), J, with the
+/// half-step correction over `dt` as [`kinetic_energy_at`] (from the torques of the step, when
+/// it has them).
+pub fn rotational_energy_at(bodies: &SolverBodies, mass_scaling: f64, dt: f64) -> f64 {
+    let mut e = 0.0;
+    for (k, ((m, r), w)) in bodies.m.iter().zip(&bodies.r).zip(&bodies.w).enumerate() {
+        let inertia = moment_of_inertia(*m, *r) * mass_scaling;
+        let wn = match bodies.t.get(k) {
+            Some(t) => w + t * (0.5 * dt / inertia),
+            None => *w,
+        };
+        e += inertia * wn.norm_squared();
+    }
+    0.5 * e
+}
+
+/// Moment of inertia of a solid sphere, `2/5 m r²`, kg m².
+#[inline]
+pub fn moment_of_inertia(m: f64, r: f64) -> f64 {
+    0.4 * m * r * r
 }
 
 /// [`kinetic_energy`] with the half-step correction over `dt` (0: the stored velocities).

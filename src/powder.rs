@@ -32,6 +32,20 @@ pub struct ParticleInit {
     pub radius: f64,
     /// Velocity, m/s.
     pub velocity: Vec3,
+    /// Angular velocity, rad/s.
+    pub angular_velocity: Vec3,
+}
+
+impl ParticleInit {
+    /// A particle at `position` with `radius` and `velocity`, not spinning.
+    pub fn moving(position: Vec3, radius: f64, velocity: Vec3) -> Self {
+        ParticleInit {
+            position,
+            radius,
+            velocity,
+            angular_velocity: Vec3::zeros(),
+        }
+    }
 }
 
 /// The random generator of a run: ChaCha8 seeded from the pipeline's `seed`.
@@ -231,11 +245,7 @@ fn cloud_with_cells(
             if ok {
                 let idx = (c[0] * dims[1] + c[1]) * dims[2] + c[2];
                 cells[idx].push(out.len() as u32);
-                out.push(ParticleInit {
-                    position: p,
-                    radius: r,
-                    velocity: Vec3::zeros(),
-                });
+                out.push(ParticleInit::moving(p, r, Vec3::zeros()));
                 placed = true;
                 break;
             }
@@ -251,21 +261,23 @@ fn cloud_with_cells(
 pub fn from_rows(rows: &[ParticleRow]) -> Vec<ParticleInit> {
     rows.iter()
         .map(|row| match *row {
-            ParticleRow::AtRest(x, y, z, r) => ParticleInit {
-                position: Vec3::new(x, y, z),
-                radius: r,
-                velocity: Vec3::zeros(),
-            },
-            ParticleRow::Moving(x, y, z, r, vx, vy, vz) => ParticleInit {
+            ParticleRow::AtRest(x, y, z, r) => {
+                ParticleInit::moving(Vec3::new(x, y, z), r, Vec3::zeros())
+            }
+            ParticleRow::Moving(x, y, z, r, vx, vy, vz) => {
+                ParticleInit::moving(Vec3::new(x, y, z), r, Vec3::new(vx, vy, vz))
+            }
+            ParticleRow::Spinning(x, y, z, r, vx, vy, vz, wx, wy, wz) => ParticleInit {
                 position: Vec3::new(x, y, z),
                 radius: r,
                 velocity: Vec3::new(vx, vy, vz),
+                angular_velocity: Vec3::new(wx, wy, wz),
             },
         })
         .collect()
 }
 
-/// Read a packing CSV: a header naming `x,y,z,r` and optionally `vx,vy,vz` (any order),
+/// Read a packing CSV: a header naming `x,y,z,r` and optionally `vx,vy,vz` and `wx,wy,wz` (any order),
 /// `#` lines are comments, SI units.
 pub fn read_packing_csv(path: &Path) -> Result<Vec<ParticleInit>, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
@@ -329,8 +341,8 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
                 ),
             ));
         }
-        let mut vals = [0.0f64; 7];
-        let names = ["x", "y", "z", "r", "vx", "vy", "vz"];
+        let mut vals = [0.0f64; 10];
+        let names = ["x", "y", "z", "r", "vx", "vy", "vz", "wx", "wy", "wz"];
         let mut col_start = 1;
         for (name, cell) in h.iter().zip(&cols) {
             let v: f64 = cell.parse().map_err(|_| {
@@ -369,6 +381,7 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
             position: Vec3::new(vals[0], vals[1], vals[2]),
             radius: vals[3],
             velocity: Vec3::new(vals[4], vals[5], vals[6]),
+            angular_velocity: Vec3::new(vals[7], vals[8], vals[9]),
         });
     }
     if out.is_empty() {

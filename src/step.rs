@@ -2,14 +2,19 @@
 
 use crate::components::*;
 use crate::config::Material;
+use crate::contact::friction::Friction;
 use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
 use crate::forces::{
-    NearWalls, PairStep, PairTally, SolverBodies, WallTally, die_wall_forces, pair_forces,
+    NearWalls, PairStep, PairTally, SolverBodies, WallSet, WallStep, WallTally, die_wall_forces,
+    floor_contacts_of, frictional_wall_forces, pair_forces,
 };
 use crate::math::{Mat3, Vec3, principal_values};
-use crate::measure::{FieldGeometry, Sample, fields, kinetic_energy_at, sphere_volume, stresses};
+use crate::measure::{
+    FieldGeometry, Sample, WallContacts, fields, kinetic_energy_at, rotational_energy_at,
+    sphere_volume, stresses,
+};
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
 use crate::params::StepParams;
 use crate::process::{Process, StepMode};
@@ -175,6 +180,11 @@ pub fn advancing(p: Res<Process>) -> bool {
     p.mode == StepMode::Advance
 }
 /// Whether the container is a die.
+/// The container has walls (a die, or a floor).
+pub fn has_walls(w: Res<Walls>) -> bool {
+    matches!(*w, Walls::Die(_) | Walls::Floor(_))
+}
+
 pub fn in_die(w: Res<Walls>) -> bool {
     w.is_die()
 }
@@ -221,7 +231,7 @@ impl Plugin for StepPlugin {
                     .in_set(StepSet::Prepare),
                 update_neighbours.in_set(StepSet::Neighbours),
                 contact_forces.in_set(StepSet::ContactForces),
-                wall_forces.run_if(in_die).in_set(StepSet::WallForces),
+                wall_forces.run_if(has_walls).in_set(StepSet::WallForces),
                 (
                     gravity.run_if(gravity_on),
                     external_forces.run_if(any_with_component::<ExternalForce>),
@@ -289,6 +299,7 @@ pub fn gather_bodies(
     all: Query<ParticleState>,
     tracked: Query<TrackedParticle>,
     edited: Query<ParticleState, EditedParticle>,
+    spins: Query<(&ParticleIndex, Ref<AngularVelocity>)>,
 ) {
     let n = count.iter().len();
     let b = &mut *bodies;
@@ -299,6 +310,31 @@ pub fn gather_bodies(
         b.f.resize(n, Vec3::zeros());
         b.r.resize(n, 0.0);
         b.m.resize(n, 0.0);
+        b.w.resize(n, Vec3::zeros());
+    }
+    // angular velocities: the tables with a change since the last gather (all when resized)
+    let mut spin = |i: &ParticleIndex, w: &AngularVelocity| b.w[i.0 as usize] = w.0;
+    match spins.contiguous_iter() {
+        Ok(tables) => {
+            for (idx, w) in tables {
+                let (w, wt) = ContiguousRef::split(w);
+                if !resized && wt.summary_tick_is_changed() == Some(false) {
+                    continue;
+                }
+                for k in 0..idx.len() {
+                    if resized || wt.changed()[k].is_newer_than(wt.last_run(), wt.this_run()) {
+                        spin(&idx[k], &w[k]);
+                    }
+                }
+            }
+        }
+        Err(_) => {
+            for (i, w) in &spins {
+                if resized || w.is_changed() {
+                    spin(i, &w);
+                }
+            }
+        }
     }
     let mut copy = |(idx, x, v, r, m): (&ParticleIndex, &Position, &Velocity, &Radius, &Mass)| {
         // edited by hand: measure the displacements again before trusting the list
@@ -347,6 +383,7 @@ pub fn write_back(
     bodies: Res<SolverBodies>,
     mut stale: ResMut<ComponentsStale>,
     mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
+    mut spins: Query<(&ParticleIndex, &mut AngularVelocity)>,
 ) {
     if !stale.0 {
         return;
@@ -356,6 +393,9 @@ pub fn write_back(
         x.bypass_change_detection().0 = bodies.x[i];
         v.bypass_change_detection().0 = bodies.v[i];
         f.bypass_change_detection().0 = bodies.f[i];
+    }
+    for (idx, mut w) in &mut spins {
+        w.bypass_change_detection().0 = bodies.w[idx.0 as usize];
     }
     stale.0 = false;
 }
@@ -387,6 +427,8 @@ fn update_neighbours(
 struct PairPass<'a> {
     bodies: &'a SolverBodies,
     f: &'a mut [Vec3],
+    /// The torques and the tangential model, in a step with tangential pair forces.
+    tangential: Option<(&'a mut [Vec3], Friction)>,
     contacts: &'a mut ContactList,
     walls: &'a Walls,
     params: &'a StepParams,
@@ -399,6 +441,7 @@ impl LawVisitor for PairPass<'_> {
         let PairPass {
             bodies,
             f,
+            tangential,
             contacts,
             walls,
             params,
@@ -413,6 +456,23 @@ impl LawVisitor for PairPass<'_> {
             history: params.history || L::HISTORY,
             threads: params.threads,
         };
+        if let Some((t, fr)) = tangential {
+            use crate::forces::frictional::frictional_pair_forces as pass;
+            return match (walls, commit) {
+                (Walls::Periodic(p), true) => {
+                    pass::<L, PeriodicSpace, true>(&law, p, &fr, bodies, f, t, contacts, &step)
+                }
+                (Walls::Periodic(p), false) => {
+                    pass::<L, PeriodicSpace, false>(&law, p, &fr, bodies, f, t, contacts, &step)
+                }
+                (_, true) => {
+                    pass::<L, FreeSpace, true>(&law, &FreeSpace, &fr, bodies, f, t, contacts, &step)
+                }
+                (_, false) => pass::<L, FreeSpace, false>(
+                    &law, &FreeSpace, &fr, bodies, f, t, contacts, &step,
+                ),
+            };
+        }
         match (walls, commit) {
             (Walls::Periodic(p), true) => {
                 pair_forces::<L, PeriodicSpace, true>(&law, p, bodies, f, contacts, &step)
@@ -441,13 +501,30 @@ fn contact_forces(
 ) {
     // the force loop replaces every force (each block zeroes its own, in parallel)
     let mut f = std::mem::take(&mut bodies.f);
+    let mut t = std::mem::take(&mut bodies.t);
     let ctx = LawContext {
         material: &material.0,
         temperature: process.temperature,
     };
+    let n = bodies.x.len();
+    let friction = Friction::between_particles(&material.0);
+    let tangential = if material.0.has_tangential() {
+        // torques in this step: the pair pass replaces them, or they start at zero
+        t.resize(n, Vec3::zeros());
+        if friction.is_none() {
+            t.fill(Vec3::zeros());
+            None
+        } else {
+            Some((&mut t[..], friction))
+        }
+    } else {
+        t.clear();
+        None
+    };
     let pass = PairPass {
         bodies: &bodies,
         f: &mut f,
+        tangential,
         contacts: &mut contacts,
         walls: &walls,
         params: &params,
@@ -455,6 +532,7 @@ fn contact_forces(
     };
     tally.pairs = process.law.visit(&ctx, pass);
     bodies.f = f;
+    bodies.t = t;
 }
 
 fn wall_forces(
@@ -466,27 +544,92 @@ fn wall_forces(
     // the Verlet list's displacements bound when the particles near a wall are listed again
     (verlet, mut near): (Res<VerletList>, ResMut<NearWalls>),
     mut scratch: Local<Vec<[f64; 3]>>,
+    mut every: Local<Vec<u32>>,
 ) {
-    let Walls::Die(die) = &mut *walls else { return };
     let law = KelvinVoigt::new(&LawContext {
         material: &material.0,
         temperature: process.temperature,
     });
-    let near = near.update(&die.geometry, &bodies, &verlet);
+    let friction = Friction::at_walls(&material.0);
     let mut f = std::mem::take(&mut bodies.f);
-    let t = die_wall_forces(
-        &die.geometry,
-        &law,
-        &bodies,
-        near,
-        &mut f,
-        params.mass_scaling,
-        &mut scratch,
-        params.threads,
-    );
+    let mut t = std::mem::take(&mut bodies.t);
+    let wall_step = WallStep {
+        law: &law,
+        friction,
+        mass_scaling: params.mass_scaling,
+        dt: params.dt,
+        commit: process.is_advancing(),
+    };
+    // a step with torques (`contact_forces` sized them) and wall friction or rolling resistance
+    let tangential = !t.is_empty() && !friction.is_none();
+    match &mut *walls {
+        Walls::Die(die) => {
+            let near = near.update(&die.geometry, &bodies, &verlet);
+            let sums = if tangential {
+                let set = WallSet::Die(&die.geometry);
+                frictional_wall_forces(
+                    set,
+                    &wall_step,
+                    &bodies,
+                    near,
+                    &mut f,
+                    &mut t,
+                    &mut die.springs,
+                )
+            } else {
+                die_wall_forces(
+                    &die.geometry,
+                    &law,
+                    &bodies,
+                    near,
+                    &mut f,
+                    params.mass_scaling,
+                    &mut scratch,
+                    params.threads,
+                )
+            };
+            die.last = sums;
+            tally.walls = sums;
+        }
+        Walls::Floor(floor) => {
+            // an open container's floor: every particle is a candidate (small scenes)
+            let n = bodies.x.len() as u32;
+            if every.len() != n as usize {
+                *every = (0..n).collect();
+            }
+            let sums = if tangential {
+                frictional_wall_forces(
+                    WallSet::Floor,
+                    &wall_step,
+                    &bodies,
+                    &every,
+                    &mut f,
+                    &mut t,
+                    &mut floor.springs,
+                )
+            } else {
+                let mut sums = WallTally::default();
+                floor_contacts_of(
+                    &law,
+                    &bodies,
+                    0..n as usize,
+                    params.mass_scaling,
+                    |i, _, _, fv, u| {
+                        f[i] += fv;
+                        sums.contacts += 1;
+                        sums.bottom_force += fv.z;
+                        sums.max_relative_overlap = sums.max_relative_overlap.max(u / bodies.r[i]);
+                    },
+                );
+                sums
+            };
+            floor.last = sums;
+            tally.walls = sums;
+        }
+        Walls::Periodic(_) | Walls::Open => {}
+    }
     bodies.f = f;
-    die.last = t;
-    tally.walls = t;
+    bodies.t = t;
 }
 
 pub fn gravity(mut bodies: ResMut<SolverBodies>, params: Res<StepParams>) {
@@ -526,10 +669,30 @@ fn integrate(
     };
     contacts.blocks.pending = false;
     verlet.moved = moved;
+    let bad = bad.or_else(|| rotate(&mut bodies, &params));
     if bad.is_some() {
         tally.non_finite = bad;
     }
     stale.0 = true;
+}
+
+/// The rotation of a step with torques: `ω ← ω + T/(I S) Δt`, `I = 2/5 m r²` (eq. 1 and 2's
+/// rotational counterparts, e.g. Cundall & Strack 1979, eq. 6); the first particle whose
+/// angular velocity is not finite. Orientations are not tracked (spheres).
+fn rotate(bodies: &mut SolverBodies, params: &StepParams) -> Option<usize> {
+    let b = bodies;
+    if b.t.is_empty() {
+        return None;
+    }
+    let mut bad = None;
+    for (k, (((w, t), m), r)) in b.w.iter_mut().zip(&b.t).zip(&b.m).zip(&b.r).enumerate() {
+        let inertia = crate::measure::moment_of_inertia(*m, *r) * params.mass_scaling;
+        *w += t * (params.dt / inertia);
+        if bad.is_none() && !(w.x.is_finite() && w.y.is_finite() && w.z.is_finite()) {
+            bad = Some(k);
+        }
+    }
+    bad
 }
 
 /// The integration of [`integrate`] in `space`: first the forces of the pairs across force-loop
@@ -761,30 +924,36 @@ fn measure(
     });
     let k = material.0.contact_stiffness;
     let s = params.mass_scaling;
+    let tangential_walls = !bodies.t.is_empty() && !Friction::at_walls(&material.0).is_none();
+    let walls_measured = match &*walls {
+        Walls::Die(d) if tangential_walls => WallContacts::Listed(&d.springs.evaluated),
+        Walls::Die(d) => WallContacts::Die(&d.geometry, &law),
+        Walls::Floor(fl) if tangential_walls => WallContacts::Listed(&fl.springs.evaluated),
+        Walls::Floor(_) => WallContacts::Floor(&law),
+        Walls::Periodic(_) | Walls::Open => WallContacts::None,
+    };
     let res = match &*walls {
-        Walls::Die(d) => stresses(
-            &FreeSpace,
-            &bodies,
-            &contacts,
-            Some((&d.geometry, &law)),
-            s,
-            k,
-        ),
-        Walls::Periodic(p) => stresses(p, &bodies, &contacts, None, s, k),
-        Walls::Open => stresses(&FreeSpace, &bodies, &contacts, None, s, k),
+        Walls::Periodic(p) => stresses(p, &bodies, &contacts, walls_measured, s, k),
+        _ => stresses(&FreeSpace, &bodies, &contacts, walls_measured, s, k),
     };
     let volume = walls.volume().unwrap_or(info.solid_volume);
     for (idx, mut ps) in &mut q {
         ps.0 = res.particle[idx.0 as usize];
     }
     let stress: Mat3 = res.branch_sum / volume;
-    let (punch_stress, height, wall_traction) = match &*walls {
+    let (punch_stress, bottom_punch_stress, height, wall_traction) = match &*walls {
         Walls::Die(d) => {
             let h = d.geometry.top;
             let side = 2.0 * std::f64::consts::PI * d.geometry.radius * h;
-            (d.last.top_force / d.area(), h, res.die_force / side)
+            let area = d.area();
+            (
+                d.last.top_force / area,
+                d.last.bottom_force / area,
+                h,
+                res.die_force / side,
+            )
         }
-        _ => (0.0, 0.0, 0.0),
+        _ => (0.0, 0.0, 0.0, 0.0),
     };
     let n = bodies.x.len().max(1) as f64;
     let field_geometry = match &*walls {
@@ -793,7 +962,7 @@ fn measure(
             height: d.geometry.top,
         },
         Walls::Periodic(p) => FieldGeometry::Box { size: p.size },
-        Walls::Open => FieldGeometry::None,
+        Walls::Open | Walls::Floor(_) => FieldGeometry::None,
     };
     *sample = Sample {
         time: process.time,
@@ -813,8 +982,11 @@ fn measure(
         coordination: 2.0 * tally.pairs.contacts as f64 / n,
         contacts: tally.pairs.contacts,
         kinetic_energy: kinetic_energy_at(&bodies, s, params.dt),
+        rotational_energy: rotational_energy_at(&bodies, s, params.dt),
         elastic_energy: res.elastic_energy,
         wall_traction,
+        bottom_punch_stress,
+        stress_asymmetry: crate::measure::asymmetry(&stress),
         max_relative_overlap: tally
             .pairs
             .max_relative_overlap

@@ -74,10 +74,12 @@
 //!   Maxwell spring starts at `k_n u`).
 
 pub mod entities;
+pub mod friction;
 pub mod kelvin_voigt;
 pub mod sintering;
 
 use crate::config::Material;
+use friction::{ContactKinematics, Friction, TangentialForce, TangentialSpring};
 
 /// History of one contact, shared by all laws so a contact can change law without losing it.
 ///
@@ -153,6 +155,46 @@ pub trait ContactLaw: Sync + Send + Sized {
     /// Normal force (positive = repulsive), N. With `COMMIT` the contact's history advances
     /// over `g.dt`; without it the call only evaluates the force the next step would produce.
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64;
+    /// The contact's own tangential spring and dashpot (Hertz–Mindlin's, which grow with the
+    /// contact), or `None` for the linear one of [`Friction::linear_spring`].
+    fn tangential_spring(&self, _g: &PairGeometry) -> Option<TangentialSpring> {
+        None
+    }
+    /// The whole force of a contact in a step with tangential forces: the normal force and the
+    /// tangential part (its force on i and the rolling torque on i), `spring` being the
+    /// contact's tangential history. By default [`Self::normal_force`] and, on it,
+    /// [`Friction::sliding`] (with [`Self::tangential_spring`]) and
+    /// [`Friction::rolling_torque`]; a law with another tangential model overrides this.
+    #[inline]
+    fn contact_force<const COMMIT: bool>(
+        &self,
+        g: &PairGeometry,
+        k: &ContactKinematics,
+        friction: &Friction,
+        s: &mut ContactState,
+        spring: &mut crate::math::Vec3,
+    ) -> ContactForce {
+        let normal = self.normal_force::<COMMIT>(g, s);
+        let spring_law = self
+            .tangential_spring(g)
+            .unwrap_or_else(|| friction.linear_spring(g));
+        ContactForce {
+            normal,
+            tangential: TangentialForce {
+                force: friction.sliding::<COMMIT>(spring_law, normal, k, g.dt, spring),
+                rolling_torque: friction.rolling_torque(normal, g.r_star, k, g.dt),
+            },
+        }
+    }
+}
+
+/// What a law gives for one contact in a step with tangential forces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactForce {
+    /// Normal force, N (positive = repulsive).
+    pub normal: f64,
+    /// The tangential force on i and the rolling torque on i.
+    pub tangential: TangentialForce,
 }
 
 /// A law whose force is `F = k (u − u₀) + c₀ √m* u̇` clamped at zero, or the elastic part

@@ -164,11 +164,9 @@ pub(super) fn calibration_packing() -> (SolverBodies, ContactList) {
     for k in 0..4096usize {
         let (x, y, z) = (k % 16, (k / 16) % 16, k / 256);
         let at = Vec3::new(x as f64, y as f64, z as f64) * a;
-        particles.push(crate::powder::ParticleInit {
-            position: at + Vec3::new(next(), next(), next()) * 1e-6,
-            radius: r,
-            velocity: Vec3::new(next(), next(), next()) * 1e-2,
-        });
+        let position = at + Vec3::new(next(), next(), next()) * 1e-6;
+        let velocity = Vec3::new(next(), next(), next()) * 1e-2;
+        particles.push(crate::powder::ParticleInit::moving(position, r, velocity));
     }
     let bodies = SolverBodies::from_packing(&particles, 5910.0);
     let mut contacts = ContactList::default();

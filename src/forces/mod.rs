@@ -20,8 +20,10 @@ mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 mod block;
+pub mod frictional;
 mod kernel;
 mod split;
+mod wall_friction;
 mod walls;
 
 pub(crate) use block::SharedForces;
@@ -30,6 +32,9 @@ pub use kernel::PairKernel;
 use split::*;
 pub use split::{MAX_GHOST_RUNS, SplitRows};
 
+pub use wall_friction::{
+    WallContact, WallSet, WallSprings, WallStep, floor_contacts_of, frictional_wall_forces,
+};
 pub use walls::{
     DieGeometry, NearWalls, WallKind, WallTally, die_wall_contacts, die_wall_forces,
     list_near_walls,
@@ -50,6 +55,11 @@ pub struct SolverBodies {
     pub r: Vec<f64>,
     /// Physical masses, kg.
     pub m: Vec<f64>,
+    /// Angular velocities, rad/s.
+    pub w: Vec<Vec3>,
+    /// Torques accumulated in this step, N m: one per particle in a step with tangential
+    /// contact forces, empty in a step without (the angular velocities then stay as they are).
+    pub t: Vec<Vec3>,
 }
 
 impl SolverBodies {
@@ -74,6 +84,8 @@ impl SolverBodies {
                 .iter()
                 .map(|q| density * volume(q.radius))
                 .collect(),
+            w: particles.iter().map(|q| q.angular_velocity).collect(),
+            t: Vec::new(),
         }
     }
 }
@@ -89,7 +101,7 @@ pub struct PairTally {
 
 impl PairTally {
     /// The tally of two parts of a pass (no order changes a count or a maximum).
-    fn merge(self, other: PairTally) -> PairTally {
+    pub(crate) fn merge(self, other: PairTally) -> PairTally {
         PairTally {
             contacts: self.contacts + other.contacts,
             max_relative_overlap: self.max_relative_overlap.max(other.max_relative_overlap),

@@ -45,7 +45,7 @@ pub fn die_wall_contacts(
 
 /// [`die_wall_contacts`] of the particles `indices`, in their order.
 #[inline]
-fn die_wall_contacts_of(
+pub(super) fn die_wall_contacts_of(
     die: &DieGeometry,
     law: &KelvinVoigt,
     bodies: &SolverBodies,

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::contact::ContactState;
+use crate::math::Vec3;
 use bevy_ecs::prelude::*;
 
 /// Candidate pairs with their contact history and last normal force.
@@ -23,6 +24,16 @@ pub struct ContactList {
     pub blocks: PairBlocks,
     /// √(m_i m_j / (m_i + m_j)) of each pair (unscaled masses), √kg.
     pub sqrt_reduced_mass: Vec<f64>,
+    /// Tangential spring ξ of each pair, m (`crate::contact::friction`): one a pair in a run
+    /// with tangential forces, carried over a rebuild as the history is; empty otherwise.
+    pub tangential: Vec<Vec3>,
+    /// Each pair's force and torques of the last pass with tangential forces (scratch).
+    #[serde(skip)]
+    pub pair_out: Vec<crate::forces::frictional::PairOut>,
+    /// Each particle's pairs as the second of the pair (built by the pass with tangential
+    /// forces when it needs them).
+    #[serde(skip)]
+    pub columns: crate::forces::frictional::Columns,
     /// Number of particles the pairs were built for (every index is below it).
     pub built_for: usize,
     // scratch for rebuilds, kept to avoid re-allocation

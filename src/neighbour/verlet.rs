@@ -176,6 +176,8 @@ impl VerletList {
             contacts.sqrt_reduced_mass.clear();
             contacts.row_start.clear();
             contacts.row_start.push(0);
+            contacts.tangential.clear();
+            contacts.columns.built = false;
             contacts.blocks.built_for = None;
             contacts.built_for = 0;
             return;
@@ -552,8 +554,42 @@ impl VerletList {
             contacts.force.clear();
             contacts.force.resize(contacts.pairs.len(), 0.0);
         }
-        // the blocks are indexed by the force loop when it needs them
+        if !contacts.tangential.is_empty() {
+            carry_springs(contacts, old_n);
+        }
+        // the blocks and columns are indexed by the force loops when they need them
         contacts.blocks.built_for = None;
+        contacts.columns.built = false;
         contacts.built_for = n;
     }
+}
+
+/// Carry the tangential springs of the pairs that survived a rebuild over to the new list (the
+/// old list's pairs and rows are in `new_pairs` and `new_row_start` after the swap; `old_n`
+/// particles), row by row as the history is; a new pair's spring is zero.
+fn carry_springs(contacts: &mut ContactList, old_n: usize) {
+    let old = std::mem::take(&mut contacts.tangential);
+    let (old_pairs, old_rows) = (&contacts.new_pairs, &contacts.new_row_start);
+    let mut springs = vec![Vec3::zeros(); contacts.pairs.len()];
+    if old.len() == old_pairs.len() && old_rows.len() == old_n + 1 {
+        let rows = &contacts.row_start;
+        for p in 0..rows.len() - 1 {
+            if p >= old_n {
+                break;
+            }
+            let first = old_rows[p] as usize;
+            let before = &old_pairs[first..old_rows[p + 1] as usize];
+            let mut k = 0;
+            for q in rows[p] as usize..rows[p + 1] as usize {
+                let j = contacts.pairs[q].1;
+                while k < before.len() && before[k].1 < j {
+                    k += 1;
+                }
+                if k < before.len() && before[k].1 == j {
+                    springs[q] = old[first + k];
+                }
+            }
+        }
+    }
+    contacts.tangential = springs;
 }

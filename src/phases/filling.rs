@@ -236,6 +236,6 @@ pub fn contract_walls(
                 fill.walls_done = true;
             }
         }
-        Walls::Open => fill.walls_done = true,
+        Walls::Open | Walls::Floor(_) => fill.walls_done = true,
     }
 }

@@ -41,6 +41,9 @@ pub const COLUMNS: &[&str] = &[
     "particle_stress_xx",
     "particle_stress_yy",
     "particle_stress_zz",
+    "rotational_energy",
+    "bottom_punch_stress",
+    "stress_asymmetry",
 ];
 
 /// Writes the CSV file. The header is written with the first sample, since the field columns
@@ -109,6 +112,9 @@ pub fn row(s: &Sample) -> String {
     for k in 0..3 {
         cells.push(s.stress_by_particles[(k, k)].to_string());
     }
+    cells.push(s.rotational_energy.to_string());
+    cells.push(s.bottom_punch_stress.to_string());
+    cells.push(s.stress_asymmetry.to_string());
     for c in s.fields.layers.iter().chain(&s.fields.rings) {
         cells.push(c.axial().to_string());
         cells.push(c.radial().to_string());

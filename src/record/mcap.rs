@@ -61,10 +61,19 @@ pub fn process_json(s: &Sample) -> Value {
         "coordination": s.coordination,
         "contacts": s.contacts,
         "kinetic_energy": s.kinetic_energy,
+        "rotational_energy": s.rotational_energy,
+        "bottom_punch_stress": s.bottom_punch_stress,
+        "stress_asymmetry": s.stress_asymmetry,
         "stress_axial": s.axial(),
         "stress_radial": s.radial(),
         "wall_traction": s.wall_traction,
         "elastic_energy": s.elastic_energy,
+        "max_relative_overlap": s.max_relative_overlap,
+        "particle_stress": [
+            s.stress_by_particles[(0, 0)],
+            s.stress_by_particles[(1, 1)],
+            s.stress_by_particles[(2, 2)]
+        ],
         "fields": {"layers": cells(&s.fields.layers), "rings": cells(&s.fields.rings)},
     });
     if !s.extra.is_empty() {

@@ -2,13 +2,13 @@
 //! at the end of each phase), to start other runs from. See [`PackingPlugin`].
 //!
 //! The file is a packing file as `powder: File(...)` reads it (see [`crate::powder`]): a
-//! comment line, the header `x,y,z,r,vx,vy,vz` and one row a particle in the solver's order, in
-//! m and m/s. Numbers are written in Rust's shortest round-trip form, so a packing read back
-//! gives every position, radius and velocity to the last bit: fill once, then run many variants
+//! comment line, the header `x,y,z,r,vx,vy,vz,wx,wy,wz` and one row a particle in the solver's
+//! order, in m, m/s and rad/s. Numbers are written in Rust's shortest round-trip form, so a packing read back
+//! gives every position, radius, velocity and angular velocity to the last bit: fill once, then run many variants
 //! from the same packing.
 
 use super::{Record, RecordErrors, RecordEvent, RecordSet, RecordTick};
-use crate::components::{ParticleIndex, Position, Radius, Velocity};
+use crate::components::{AngularVelocity, ParticleIndex, Position, Radius, Velocity};
 use crate::math::Vec3;
 use crate::measure::Sample;
 use crate::phases::ProcessPhase;
@@ -55,13 +55,16 @@ impl Plugin for PackingPlugin {
     }
 }
 
-/// The rows of a packing file: `x,y,z,r,vx,vy,vz`, one particle a row, in index order.
-pub fn packing_csv(comment: &str, particles: &[(Vec3, f64, Vec3)]) -> String {
-    let mut s = format!("# {comment}\nx,y,z,r,vx,vy,vz\n");
-    for (x, r, v) in particles {
+/// One particle of a packing file: position, radius, velocity, angular velocity.
+pub type PackedParticle = (Vec3, f64, Vec3, Vec3);
+
+/// The rows of a packing file: `x,y,z,r,vx,vy,vz,wx,wy,wz`, one particle a row, in index order.
+pub fn packing_csv(comment: &str, particles: &[PackedParticle]) -> String {
+    let mut s = format!("# {comment}\nx,y,z,r,vx,vy,vz,wx,wy,wz\n");
+    for (x, r, v, w) in particles {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            x.x, x.y, x.z, r, v.x, v.y, v.z
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            x.x, x.y, x.z, r, v.x, v.y, v.z, w.x, w.y, w.z
         ));
     }
     s
@@ -77,7 +80,13 @@ fn write_packing(
     mut rec: ResMut<PackingRecorder>,
     tick: Res<RecordTick>,
     sample: Res<Sample>,
-    q: Query<(&ParticleIndex, &Position, &Radius, &Velocity)>,
+    q: Query<(
+        &ParticleIndex,
+        &Position,
+        &Radius,
+        &Velocity,
+        &AngularVelocity,
+    )>,
     mut errors: ResMut<RecordErrors>,
 ) {
     let stem = match tick.0 {
@@ -101,9 +110,10 @@ fn write_packing(
         RecordEvent::Finished => format!("{}_packing", rec.name),
         _ => return,
     };
-    let mut particles = vec![(Vec3::zeros(), 0.0, Vec3::zeros()); q.iter().len()];
-    for (i, x, r, v) in &q {
-        particles[i.0 as usize] = (x.0, r.0, v.0);
+    let zero = Vec3::zeros();
+    let mut particles = vec![(zero, 0.0, zero, zero); q.iter().len()];
+    for (i, x, r, v, w) in &q {
+        particles[i.0 as usize] = (x.0, r.0, v.0, w.0);
     }
     let comment = format!(
         "sinterdem packing of {}: {} particles, phase {}, process time {} s, step {}",

@@ -73,6 +73,7 @@ impl Recorder for RerunSink {
             ("process/wall_traction", s.wall_traction),
             ("process/elastic_energy", s.elastic_energy),
             ("process/kinetic_energy", s.kinetic_energy),
+            ("process/rotational_energy", s.rotational_energy),
             ("stress/axial", s.axial()),
             ("stress/radial", s.radial()),
             ("stress/principal/1", s.principal_stress[0]),

@@ -228,8 +228,10 @@ impl Simulation {
         }
         let sample = self.evaluate();
         self.health(Some(&sample))?;
-        c.energies
-            .push((sample.kinetic_energy, sample.elastic_energy));
+        c.energies.push((
+            sample.kinetic_energy + sample.rotational_energy,
+            sample.elastic_energy,
+        ));
         let particles = time + 0.5 * plan.dt >= c.next_particles;
         if particles {
             advance_past(
@@ -261,8 +263,10 @@ impl Simulation {
         let sample = self.evaluate();
         self.health(Some(&sample))?;
         if sample.step != c.last_recorded_step {
-            c.energies
-                .push((sample.kinetic_energy, sample.elastic_energy));
+            c.energies.push((
+                sample.kinetic_energy + sample.rotational_energy,
+                sample.elastic_energy,
+            ));
             let time = sample.time;
             // the next records past this one by half the next phase's step, as that phase's
             // steps test them: not at its first step (this same state), and not half of this
@@ -400,6 +404,7 @@ impl Simulation {
         if let Some(s) = sample {
             let values = [
                 s.kinetic_energy,
+                s.rotational_energy,
                 s.relative_density,
                 s.punch_stress,
                 s.stress.norm(),

@@ -142,6 +142,7 @@ impl Simulation {
                 ParticleIndex(k as u32),
                 Position(q.position),
                 Velocity(q.velocity),
+                AngularVelocity(q.angular_velocity),
                 Force::default(),
                 Radius(q.radius),
                 Mass(p.material.density * sphere_volume(q.radius)),
@@ -243,6 +244,10 @@ impl Simulation {
                 let factor = previous / plan.mass_scaling;
                 for mut v in world.query::<&mut Velocity>().iter_mut(world) {
                     v.0 *= factor;
+                }
+                // the angular momentum I S ω likewise
+                for mut w in world.query::<&mut AngularVelocity>().iter_mut(world) {
+                    w.0 *= factor;
                 }
                 if let Walls::Die(d) = &mut *world.resource_mut::<Walls>() {
                     d.geometry.top_velocity *= factor;

@@ -129,7 +129,7 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
                 let height = match &walls {
                     Walls::Die(d) => d.geometry.top,
                     Walls::Periodic(b) => b.size.max(),
-                    Walls::Open => 0.0,
+                    Walls::Open | Walls::Floor(_) => 0.0,
                 };
                 let budget = 40.0 * height / v_t;
                 let steps = (budget / dt).ceil();

@@ -75,7 +75,7 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
                     }
                     Region::PeriodicBox { size: l }
                 }
-                Container::Open => Region::Cube {
+                Container::Open { .. } => Region::Cube {
                     side: (vs / CLOUD_DENSITY).cbrt(),
                 },
             };
@@ -165,6 +165,7 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
                 },
                 servo: PunchServo::default(),
                 last: Default::default(),
+                springs: Default::default(),
             })
         }
         Container::PeriodicBox { size } => {
@@ -192,7 +193,8 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
             }
             Walls::Periodic(PeriodicSpace::new(l))
         }
-        Container::Open => Walls::Open,
+        Container::Open { floor: false } => Walls::Open,
+        Container::Open { floor: true } => Walls::Floor(Default::default()),
     };
     Ok(Specimen {
         particles,
