@@ -102,6 +102,12 @@ pub struct Material {
     /// period.
     #[serde(default = "default_tangential_stiffness")]
     pub tangential_stiffness: f64,
+    /// Young's modulus E of the particles, Pa (for `contact: "hertz_mindlin"`).
+    #[serde(default)]
+    pub youngs_modulus: Option<f64>,
+    /// Poisson's ratio ν of the particles, in [0, 0.5) (for `contact: "hertz_mindlin"`).
+    #[serde(default)]
+    pub poisson_ratio: Option<f64>,
 }
 
 impl Material {
@@ -773,6 +779,17 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     non_negative("material.wall_friction", m.wall_friction)?;
     non_negative("material.rolling_friction", m.rolling_friction)?;
     positive("material.tangential_stiffness", m.tangential_stiffness)?;
+    if let Some(e) = m.youngs_modulus {
+        positive("material.youngs_modulus", e)?;
+    }
+    if let Some(nu) = m.poisson_ratio
+        && !(nu.is_finite() && (0.0..0.5).contains(&nu))
+    {
+        return Err(err(
+            "material.poisson_ratio",
+            format!("must be in [0, 0.5), got {nu}"),
+        ));
+    }
     match &p.powder {
         Powder::Powder { count, radius } => {
             if *count == 0 {
@@ -921,6 +938,22 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                             crate::contact::LAW_NAMES.join(", ")
                         ),
                     ));
+                }
+                if s.contact.as_deref() == Some(crate::contact::LawChoice::HertzMindlin.name()) {
+                    let field = if m.youngs_modulus.is_none() {
+                        Some("material.youngs_modulus")
+                    } else if m.poisson_ratio.is_none() {
+                        Some("material.poisson_ratio")
+                    } else {
+                        None
+                    };
+                    if let Some(field) = field {
+                        // named where the law is chosen: the material lacks the field
+                        return Err(err(
+                            &format!("{base}.contact"),
+                            format!("the hertz_mindlin law needs {field} in the material"),
+                        ));
+                    }
                 }
             }
         }

@@ -14,6 +14,12 @@
 //! |---|---|---|
 //! | `kelvin_voigt` | [`kelvin_voigt`] | compaction: spring + dashpot, no tension (eq. 3–10) |
 //! | `sintering` | [`sintering`] | driving force ∥ Maxwell element, neck growth (eq. 11–18) |
+//! | `hertz_mindlin` | [`hertz_mindlin`] | Hertz normal force, Mindlin tangential stiffness, Tsuji dashpots |
+//!
+//! In a step with tangential forces (`friction` or `rolling_friction` above zero) every law
+//! also gives a tangential part through [`ContactLaw::contact_force`]: by default the
+//! Cundall–Strack spring of [`friction`] on the law's normal force, with the law's own
+//! tangential spring where it has one ([`ContactLaw::tangential_spring`]).
 //!
 //! Sign conventions: the overlap `u = r_i + r_j − d_ij` is positive when the spheres overlap
 //! (the paper's `u_rn` of eq. 5 is `−u`), the approach rate `u̇` is positive when they move
@@ -75,6 +81,7 @@
 
 pub mod entities;
 pub mod friction;
+pub mod hertz_mindlin;
 pub mod kelvin_voigt;
 pub mod sintering;
 
@@ -157,7 +164,7 @@ pub trait ContactLaw: Sync + Send + Sized {
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64;
     /// The contact's own tangential spring and dashpot (Hertz–Mindlin's, which grow with the
     /// contact), or `None` for the linear one of [`Friction::linear_spring`].
-    fn tangential_spring(&self, _g: &PairGeometry) -> Option<TangentialSpring> {
+    fn tangential_spring(&self, _g: &PairGeometry, _s: &ContactState) -> Option<TangentialSpring> {
         None
     }
     /// The whole force of a contact in a step with tangential forces: the normal force and the
@@ -174,10 +181,10 @@ pub trait ContactLaw: Sync + Send + Sized {
         s: &mut ContactState,
         spring: &mut crate::math::Vec3,
     ) -> ContactForce {
-        let normal = self.normal_force::<COMMIT>(g, s);
         let spring_law = self
-            .tangential_spring(g)
+            .tangential_spring(g, s)
             .unwrap_or_else(|| friction.linear_spring(g));
+        let normal = self.normal_force::<COMMIT>(g, s);
         ContactForce {
             normal,
             tangential: TangentialForce {
@@ -250,6 +257,7 @@ macro_rules! contact_laws {
 contact_laws! {
     KelvinVoigt => kelvin_voigt::KelvinVoigt,
     Sintering => sintering::Sintering,
+    HertzMindlin => hertz_mindlin::HertzMindlin,
 }
 
 impl LawChoice {
