@@ -102,6 +102,11 @@ pub struct Material {
     /// period.
     #[serde(default = "default_tangential_stiffness")]
     pub tangential_stiffness: f64,
+    /// Tangential viscosity of a sintering neck as a multiple η_t of Bouvard & McMeeking's
+    /// coefficient `π a² R² / (8 D_b)` (the neck's resistance to sliding), ≥ 0. Default 0 (a
+    /// neck slides freely, the paper's model).
+    #[serde(default)]
+    pub neck_viscosity: f64,
     /// Young's modulus E of the particles, Pa (for `contact: "hertz_mindlin"`).
     #[serde(default)]
     pub youngs_modulus: Option<f64>,
@@ -111,9 +116,12 @@ pub struct Material {
 }
 
 impl Material {
-    /// Any contact carries tangential forces (μ, μ_w or μ_r above 0): particles then rotate.
+    /// Any contact carries tangential forces (μ, μ_w, μ_r or η_t above 0): particles then rotate.
     pub fn has_tangential(&self) -> bool {
-        self.friction > 0.0 || self.wall_friction > 0.0 || self.rolling_friction > 0.0
+        self.friction > 0.0
+            || self.wall_friction > 0.0
+            || self.rolling_friction > 0.0
+            || self.neck_viscosity > 0.0
     }
 }
 
@@ -778,6 +786,7 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     non_negative("material.friction", m.friction)?;
     non_negative("material.wall_friction", m.wall_friction)?;
     non_negative("material.rolling_friction", m.rolling_friction)?;
+    non_negative("material.neck_viscosity", m.neck_viscosity)?;
     positive("material.tangential_stiffness", m.tangential_stiffness)?;
     if let Some(e) = m.youngs_modulus {
         positive("material.youngs_modulus", e)?;

@@ -48,6 +48,9 @@ pub struct Friction {
     pub normal_stiffness: f64,
     /// ζ of the material (for the linear spring's dashpot).
     pub damping_ratio: f64,
+    /// η_t, the neck's tangential viscosity over Bouvard & McMeeking's coefficient (particle
+    /// pairs under the sintering law).
+    pub neck_viscosity: f64,
 }
 
 /// What the tangential part of a contact gives: its force on i and the rolling torque on i
@@ -78,13 +81,16 @@ impl Friction {
             stiffness_ratio: material.tangential_stiffness,
             normal_stiffness: material.contact_stiffness,
             damping_ratio: material.damping_ratio,
+            neck_viscosity: material.neck_viscosity,
         }
     }
 
-    /// The particle–wall friction of `material` (the rolling resistance is the particles').
+    /// The particle–wall friction of `material` (the rolling resistance is the particles';
+    /// walls have no necks).
     pub fn at_walls(material: &crate::config::Material) -> Self {
         Friction {
             coefficient: material.wall_friction,
+            neck_viscosity: 0.0,
             ..Self::between_particles(material)
         }
     }
@@ -100,9 +106,22 @@ impl Friction {
         }
     }
 
-    /// No friction of either kind.
+    /// No tangential force of any kind.
     pub fn is_none(&self) -> bool {
-        self.coefficient == 0.0 && self.rolling == 0.0
+        self.coefficient == 0.0 && self.rolling == 0.0 && self.neck_viscosity == 0.0
+    }
+
+    /// The spring `ξ` of the last step turned into the contact plane of normal `n` at its
+    /// length, `|ξ| (ξ − (ξ·n) n) / |ξ − (ξ·n) n|` (LAMMPS's `linear_history`).
+    #[inline]
+    pub fn turned(spring: Vec3, n: Vec3) -> Vec3 {
+        let turned = spring - n * spring.dot(&n);
+        let len2 = turned.norm_squared();
+        if len2 > 0.0 {
+            turned * (spring.norm_squared() / len2).sqrt()
+        } else {
+            turned
+        }
     }
 
     /// The tangential force of a contact with normal force `normal` (N, repulsive positive)
@@ -131,15 +150,7 @@ impl Friction {
         if self.coefficient == 0.0 {
             return Vec3::zeros();
         }
-        let n = k.normal;
-        let old = *spring;
-        let turned = old - n * old.dot(&n);
-        let len2 = turned.norm_squared();
-        let mut xi = if len2 > 0.0 {
-            turned * (old.norm_squared() / len2).sqrt()
-        } else {
-            turned
-        };
+        let mut xi = Self::turned(*spring, k.normal);
         xi += k.slip * dt;
         let (kt, ct) = (spring_law.stiffness, spring_law.damping);
         let mut f = -(xi * kt) - k.slip * ct;
@@ -205,6 +216,7 @@ mod tests {
         stiffness_ratio: 1.0,
         normal_stiffness: 1.0,
         damping_ratio: 0.0,
+        neck_viscosity: 0.0,
     };
 
     const SPRING: TangentialSpring = TangentialSpring {

@@ -1,7 +1,9 @@
 //! The sintering contact: driving force in parallel with a Maxwell element (eq. 11–18).
 
-use super::{ContactLaw, ContactState, LawContext, PairGeometry};
+use super::friction::{ContactKinematics, Friction, TangentialForce};
+use super::{ContactForce, ContactLaw, ContactState, LawContext, PairGeometry};
 use crate::config::Material;
+use crate::math::Vec3;
 
 /// Boltzmann constant k, J/K (eq. 18).
 pub const BOLTZMANN: f64 = 1.380_649e-23;
@@ -21,6 +23,19 @@ pub const BOLTZMANN: f64 = 1.380_649e-23;
 ///   and flow stop and the contact becomes an elastic bond `F = k_n (u − u_0)` with `u_0`
 ///   chosen so the force is continuous at that instant; a bond may carry tension.
 /// * A contact that separates (`u ≤ 0`) loses its neck.
+///
+/// In a step with tangential forces ([`ContactLaw::contact_force`]) a neck resists sliding
+/// as a tangential Maxwell element: the tangential spring `k_t` in series with the neck's
+/// sliding viscosity `η_T = η_t π a² R² / (8 D_b)`, `R = 2R*` (Bouvard & McMeeking 1996,
+/// eq. 27, the form Martin et al. 2006, eq. 6, and Henrich et al. 2007 use in DEM, with their
+/// dimensionless multiplier η_t: `neck_viscosity`), integrated exactly over the step as the
+/// normal Maxwell element is: `F_t ← F_t e^{−Δt/τ_t} − η_T v_t (1 − e^{−Δt/τ_t})`,
+/// `τ_t = η_T / k_t`. Coulomb friction does not act on a neck (it is a grain boundary, not a
+/// sliding contact). A bonded neck carries the elastic tangential force of the spring alone,
+/// `F_t ← F_t − k_t v_t Δt`. The normal-direction form is the paper's: we take the same
+/// grain-boundary diffusion for the shear as Bouvard & McMeeking derive, so that one material
+/// parameter (D_b) sets both, and η_t lets a user weaken it as Martin et al. do to match
+/// rearrangement.
 #[derive(Debug, Clone, Copy)]
 pub struct Sintering {
     /// k_n, N/m.
@@ -71,6 +86,47 @@ impl Sintering {
 
 impl ContactLaw for Sintering {
     const NAME: &'static str = "sintering";
+
+    #[inline]
+    fn contact_force<const COMMIT: bool>(
+        &self,
+        g: &PairGeometry,
+        k: &ContactKinematics,
+        friction: &Friction,
+        s: &mut ContactState,
+        spring: &mut Vec3,
+    ) -> ContactForce {
+        let bonded = s.bonded;
+        let neck = self.neck_radius(g.overlap, g.r_star, g.r_min);
+        let normal = self.normal_force::<COMMIT>(g, s);
+        let kt = friction.stiffness_ratio * self.stiffness;
+        let before = -Friction::turned(*spring, k.normal) * kt;
+        let elastic = || before - k.slip * (kt * g.dt);
+        let force = if bonded {
+            elastic()
+        } else {
+            let r = 2.0 * g.r_star;
+            let eta = friction.neck_viscosity * neck * neck * r * r * self.eta_per_a4;
+            if eta.is_infinite() {
+                elastic()
+            } else if eta > 0.0 && g.dt > 0.0 {
+                let em1 = crate::math::expm1(-g.dt * kt / eta);
+                before * (1.0 + em1) + k.slip * (eta * em1)
+            } else {
+                Vec3::zeros()
+            }
+        };
+        if COMMIT {
+            *spring = if kt > 0.0 { -force / kt } else { Vec3::zeros() };
+        }
+        ContactForce {
+            normal,
+            tangential: TangentialForce {
+                force,
+                rolling_torque: friction.rolling_torque(normal, g.r_star, k, g.dt),
+            },
+        }
+    }
 
     fn sintering(&self) -> Option<Sintering> {
         Some(*self)
