@@ -207,7 +207,14 @@ fn skipped_work(c: &mut Criterion) {
         "measurement pass (eq. 23-25, fields): 1751 particles",
         |b| {
             b.iter(|| {
-                let res = sinterdem::measure::stresses(&space, &bodies, &list, None, 1.0, 1e4);
+                let res = sinterdem::measure::stresses(
+                    &space,
+                    &bodies,
+                    &list,
+                    sinterdem::measure::WallContacts::None,
+                    1.0,
+                    1e4,
+                );
                 black_box(sinterdem::measure::fields(
                     sinterdem::measure::FieldGeometry::Box { size: l },
                     8,

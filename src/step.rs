@@ -535,6 +535,8 @@ fn contact_forces(
     bodies.t = t;
 }
 
+// a system takes what it reads as parameters (bevy's idiom)
+#[allow(clippy::too_many_arguments)]
 fn wall_forces(
     mut bodies: ResMut<SolverBodies>,
     mut walls: ResMut<Walls>,

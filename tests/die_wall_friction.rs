@@ -29,7 +29,7 @@ fn ratios(mu_w: f64, d: f64) -> (f64, f64) {
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let last = lines
         .filter(|l| l.split(',').nth(col("phase")) == Some("compaction"))
-        .last()
+        .next_back()
         .unwrap()
         .split(',')
         .map(str::to_string)

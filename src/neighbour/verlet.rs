@@ -580,13 +580,16 @@ fn carry_springs(contacts: &mut ContactList, old_n: usize) {
             let first = old_rows[p] as usize;
             let before = &old_pairs[first..old_rows[p + 1] as usize];
             let mut k = 0;
-            for q in rows[p] as usize..rows[p + 1] as usize {
-                let j = contacts.pairs[q].1;
+            let range = rows[p] as usize..rows[p + 1] as usize;
+            for (&(_, j), spring) in contacts.pairs[range.clone()]
+                .iter()
+                .zip(&mut springs[range])
+            {
                 while k < before.len() && before[k].1 < j {
                     k += 1;
                 }
                 if k < before.len() && before[k].1 == j {
-                    springs[q] = old[first + k];
+                    *spring = old[first + k];
                 }
             }
         }
