@@ -28,8 +28,7 @@ fn ratios(mu_w: f64, d: f64) -> (f64, f64) {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let last = lines
-        .filter(|l| l.split(',').nth(col("phase")) == Some("compaction"))
-        .next_back()
+        .rfind(|l| l.split(',').nth(col("phase")) == Some("compaction"))
         .unwrap()
         .split(',')
         .map(str::to_string)
