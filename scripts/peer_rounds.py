@@ -7,9 +7,12 @@ same start as sinterdem: bench/data/dense_N.csv written as a LAMMPS data file) a
 ones, nanoseconds per particle-step. Machines here are noisy, so the table gives the fastest of
 the rounds, the range, and the ratio within each round; the raw figures go to a CSV.
 
+With --friction both codes run the case with Coulomb friction 0.3 and a tangential spring with
+history (bench/peers/in.lammps_friction, pipelines/bench_dense_friction_N.ron).
+
 usage: python3 scripts/peer_rounds.py [--rounds 3] [--sizes 1751,10000,50000] [--threads 1,2]
                                       [--binary target/release/sinterdem] [--lmp lmp]
-                                      [--csv FILE]
+                                      [--csv FILE] [--friction]
 LAMMPS: `apt-get install lammps` (Debian's package, stable 29Sep2021).
 """
 import argparse, csv, os, re, shutil, subprocess, sys, tempfile
@@ -44,10 +47,11 @@ def lammps_data(n, path):
             f.write(f"{i + 1} {vx} {vy} {vz} 0 0 0\n")
 
 
-def run_lammps(lmp, data, n, m):
+def run_lammps(lmp, data, n, m, friction=False):
     env = dict(os.environ, OMP_NUM_THREADS="1")
+    deck = "bench/peers/in.lammps_friction" if friction else "bench/peers/in.lammps"
     out = subprocess.run(
-        [lmp, "-nocite", "-log", "none", "-in", os.path.join(ROOT, "bench/peers/in.lammps"),
+        [lmp, "-nocite", "-log", "none", "-in", os.path.join(ROOT, deck),
          "-var", "data", data, "-var", "M", str(m), "-var", "warm", str(WARM)],
         capture_output=True, text=True, env=env)
     loops = re.findall(r"^Loop time of ([0-9.eE+-]+)", out.stdout, re.M)
@@ -60,9 +64,10 @@ def run_lammps(lmp, data, n, m):
     return float(loops[1]) * 1e9 / (n * m), contacts
 
 
-def run_sinterdem(binary, n, m, threads):
+def run_sinterdem(binary, n, m, threads, friction=False):
+    case = f"bench_dense_friction_{n}" if friction else f"bench_dense_{n}"
     out = subprocess.run(
-        [binary, "bench", os.path.join(ROOT, f"pipelines/bench_dense_{n}.ron"),
+        [binary, "bench", os.path.join(ROOT, f"pipelines/{case}.ron"),
          "--steps", str(m), "--threads", str(threads)],
         capture_output=True, text=True)
     line = next((l for l in out.stdout.splitlines() if " ns per particle-step" in l), None)
@@ -86,6 +91,8 @@ def main():
     ap.add_argument("--binary", default=os.path.join(ROOT, "target/release/sinterdem"))
     ap.add_argument("--lmp", default="lmp")
     ap.add_argument("--csv", help="write every measurement to this CSV")
+    ap.add_argument("--friction", action="store_true",
+                    help="the case with friction (tangential springs with history, mu = 0.3)")
     a = ap.parse_args()
     sizes = [int(s) for s in a.sizes.split(",")]
     threads = [int(t) for t in a.threads.split(",")]
@@ -105,11 +112,11 @@ def main():
         for r in range(1, a.rounds + 1):
             for n in sizes:
                 m = STEPS[n]
-                ns, c = run_lammps(a.lmp, data[n], n, m)
+                ns, c = run_lammps(a.lmp, data[n], n, m, a.friction)
                 measured.append((r, n, m, "lammps", 1, ns, c, "", ""))
                 line = f"round {r} N {n}: LAMMPS {ns:.1f} ns ({c} contacts)"
                 for t in threads:
-                    ns_s, c_s, k, cpu, trip = run_sinterdem(a.binary, n, m, t)
+                    ns_s, c_s, k, cpu, trip = run_sinterdem(a.binary, n, m, t, a.friction)
                     measured.append((r, n, m, "sinterdem", t, ns_s, c_s, k, trip))
                     line += f", sinterdem {t} thread{'s' if t > 1 else ''} {ns_s:.1f} ns ({k}, {c_s} contacts"
                     line += f", cores {trip} ns apart)" if trip else ")"

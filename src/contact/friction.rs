@@ -22,7 +22,7 @@ pub struct ContactKinematics {
     pub relative_spin: Vec3,
     /// Effective moment of inertia of the pair `I_i I_j / (I_i + I_j)` with the scaled masses
     /// (for a wall: `I_i S`), kg m²: bounds the rolling torque so that it cannot reverse the
-    /// relative spin within one step.
+    /// relative spin within one step (computed only with rolling resistance; 0 without).
     pub reduced_inertia: f64,
 }
 
@@ -113,7 +113,7 @@ impl Friction {
 
     /// The spring `ξ` of the last step turned into the contact plane of normal `n` at its
     /// length, `|ξ| (ξ − (ξ·n) n) / |ξ − (ξ·n) n|` (LAMMPS's `linear_history`).
-    #[inline]
+    #[inline(always)]
     pub fn turned(spring: Vec3, n: Vec3) -> Vec3 {
         let turned = spring - n * spring.dot(&n);
         let len2 = turned.norm_squared();
@@ -138,7 +138,7 @@ impl Friction {
     ///    length that gives it, `ξ = −(F_t + c_t v_t) / k_t` (the contact slides).
     ///
     /// A contact in tension or without normal force (`F_n ≤ 0`) carries no friction.
-    #[inline]
+    #[inline(always)]
     pub fn sliding<const COMMIT: bool>(
         &self,
         spring_law: TangentialSpring,
@@ -153,23 +153,21 @@ impl Friction {
         let mut xi = Self::turned(*spring, k.normal);
         xi += k.slip * dt;
         let (kt, ct) = (spring_law.stiffness, spring_law.damping);
-        let mut f = -(xi * kt) - k.slip * ct;
+        let trial = -(xi * kt) - k.slip * ct;
         let limit = self.coefficient * normal.max(0.0);
-        let size = f.norm();
-        if size > limit {
-            f = if size > 0.0 {
-                f * (limit / size)
-            } else {
-                Vec3::zeros()
-            };
-            xi = if kt > 0.0 {
+        let size2 = trial.norm_squared();
+        // sliding: the force at the limit, and the spring that gives it (selects, not branches:
+        // whether a contact slides changes from step to step)
+        let slides = size2 > limit * limit;
+        let scale = if slides { limit / size2.sqrt() } else { 1.0 };
+        let f = trial * scale;
+        if COMMIT {
+            let held = if kt > 0.0 {
                 -(f + k.slip * ct) / kt
             } else {
                 Vec3::zeros()
             };
-        }
-        if COMMIT {
-            *spring = xi;
+            *spring = if slides { held } else { xi };
         }
         f
     }

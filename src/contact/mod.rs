@@ -172,7 +172,7 @@ pub trait ContactLaw: Sync + Send + Sized {
     /// contact's tangential history. By default [`Self::normal_force`] and, on it,
     /// [`Friction::sliding`] (with [`Self::tangential_spring`]) and
     /// [`Friction::rolling_torque`]; a law with another tangential model overrides this.
-    #[inline]
+    #[inline(always)]
     fn contact_force<const COMMIT: bool>(
         &self,
         g: &PairGeometry,

@@ -4,11 +4,12 @@
 //! The pass has two stages, both safe code on disjoint slices:
 //! 1. pairs in fixed chunks, in parallel: each pair's [`PairOut`] (and its history);
 //! 2. particles in fixed chunks, in parallel: each particle's force and torque summed from its
-//!    row (the pairs `(i, j)`, in order) and then its column (the pairs `(k, i)`, in order of k,
-//!    [`Columns`]).
+//!    column (the pairs `(k, i)`, in order of k, [`Columns`]) and then its row (the pairs
+//!    `(i, j)`, in order).
 //!
-//! Every sum has the same terms in the same order for any number of threads, so the result is
-//! bitwise the same. The frictionless steps keep the normal-force loop of [`super::pair_forces`]
+//! On one thread a single pass over the pairs adds each pair's force and torques to its two
+//! particles at once: in pair order, which gives every particle the same terms in the same
+//! order. So the result is bitwise the same for any number of threads. The frictionless steps keep the normal-force loop of [`super::pair_forces`]
 //! (bitwise and in speed what it was): this pass runs only when a material's friction or
 //! rolling resistance is above zero.
 
@@ -155,6 +156,34 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         }
         tally
     };
+    if !parallel {
+        // one pass in pair order: every particle's sum has the terms of its column (pairs
+        // (k, i) in order of k) and then of its row, as the parallel sums below
+        f.fill(Vec3::zeros());
+        t.fill(Vec3::zeros());
+        let mut tally = PairTally::default();
+        for p in 0..pairs.len() {
+            let o = pair_contact::<L, S, COMMIT>(
+                law,
+                space,
+                friction,
+                bodies,
+                pairs[p],
+                root_m[p] * sqrt_s,
+                step,
+                &mut state[p],
+                &mut tangential[p],
+                &mut force[p],
+                &mut tally,
+            );
+            let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+            f[i] -= o.force;
+            f[j] += o.force;
+            t[i] += o.torque_i;
+            t[j] += o.torque_j;
+        }
+        return tally;
+    }
     let tally = if parallel {
         use rayon::prelude::*;
         pair_out
@@ -180,14 +209,14 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         for q in 0..f.len() {
             let i = k * CHUNK + q;
             let (mut fi, mut ti) = (Vec3::zeros(), Vec3::zeros());
-            for o in &out[rows[i] as usize..rows[i + 1] as usize] {
-                fi -= o.force;
-                ti += o.torque_i;
-            }
             for &p in columns.of(i) {
                 let o = &out[p as usize];
                 fi += o.force;
                 ti += o.torque_j;
+            }
+            for o in &out[rows[i] as usize..rows[i + 1] as usize] {
+                fi -= o.force;
+                ti += o.torque_i;
             }
             f[q] = fi;
             t[q] = ti;
@@ -256,13 +285,18 @@ fn pair_contact<L: ContactLaw, S: Space, const COMMIT: bool>(
     };
     let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
     let vc = vi - vj + (wi * ai + wj * aj).cross(&n);
-    let inertia_i = moment_of_inertia(b.m[i], ri) * step.mass_scaling;
-    let inertia_j = moment_of_inertia(b.m[j], rj) * step.mass_scaling;
+    let reduced_inertia = if friction.rolling > 0.0 {
+        let inertia_i = moment_of_inertia(b.m[i], ri) * step.mass_scaling;
+        let inertia_j = moment_of_inertia(b.m[j], rj) * step.mass_scaling;
+        inertia_i * inertia_j / (inertia_i + inertia_j)
+    } else {
+        0.0
+    };
     let k = ContactKinematics {
         normal: n,
         slip: vc - n * vc.dot(&n),
         relative_spin: wi - wj,
-        reduced_inertia: inertia_i * inertia_j / (inertia_i + inertia_j),
+        reduced_inertia,
     };
     let mut blank = ContactState::default();
     let state = if step.history { s } else { &mut blank };
