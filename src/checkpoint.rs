@@ -53,6 +53,8 @@ pub struct SavedParticle {
     pub f: Vec3,
     /// Radius, m.
     pub r: f64,
+    /// Radius at the reference temperature, m.
+    pub r0: f64,
     /// Unscaled mass, kg.
     pub m: f64,
     /// Applied external force, N.
@@ -203,18 +205,19 @@ pub(crate) fn save_particles(world: &mut bevy_ecs::world::World) -> Vec<SavedPar
             &Velocity,
             &AngularVelocity,
             &Force,
-            &Radius,
+            (&Radius, &ReferenceRadius),
             &Mass,
             Option<&ExternalForce>,
         )>()
         .iter(world)
-        .map(|(i, x, v, w, f, r, m, e)| SavedParticle {
+        .map(|(i, x, v, w, f, (r, r0), m, e)| SavedParticle {
             index: i.0,
             x: x.0,
             v: v.0,
             w: w.0,
             f: f.0,
             r: r.0,
+            r0: r0.0,
             m: m.0,
             external: e.map(|e| e.0),
         })
@@ -252,6 +255,7 @@ pub(crate) fn load_particles(
             AngularVelocity(p.w),
             Force(p.f),
             Radius(p.r),
+            ReferenceRadius(p.r0),
             Mass(p.m),
         ));
         match p.external {

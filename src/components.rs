@@ -22,6 +22,11 @@ pub struct Position(pub Vec3);
 #[component(summary_tick)]
 pub struct Velocity(pub Vec3);
 
+/// The radius at the pipeline's initial temperature, m: with thermal expansion the radius is
+/// `r₀ [1 + α (T − T₀)]` ([`crate::thermal`]).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceRadius(pub f64);
+
 /// Angular velocity ω, rad/s (half-step, as [`Velocity`]). It changes only under the torques
 /// of tangential contact forces (friction, rolling resistance, neck shear): spheres' orientations
 /// are not tracked, so without those forces it is carried unchanged.

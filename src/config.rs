@@ -102,6 +102,10 @@ pub struct Material {
     /// period.
     #[serde(default = "default_tangential_stiffness")]
     pub tangential_stiffness: f64,
+    /// Linear thermal expansion coefficient α of the particles, 1/K: `r(T) = r₀ [1 + α (T − T₀)]`,
+    /// `T₀` the pipeline's `initial_temperature`, masses unchanged. Default 0.
+    #[serde(default)]
+    pub thermal_expansion: f64,
     /// Tangential viscosity of a sintering neck as a multiple η_t of Bouvard & McMeeking's
     /// coefficient `π a² R² / (8 D_b)` (the neck's resistance to sliding), ≥ 0. Default 0 (a
     /// neck slides freely, the paper's model).
@@ -246,7 +250,13 @@ pub enum RadiusDistribution {
 pub enum Container {
     /// Rigid frictionless cylinder along z through the origin, bottom punch at z = 0,
     /// pressure-controlled top punch. `diameter` in m.
-    Die { diameter: f64 },
+    Die {
+        /// Diameter at the initial temperature, m.
+        diameter: f64,
+        /// Linear thermal expansion coefficient of the die, 1/K (0: a die that keeps its size).
+        #[serde(default)]
+        thermal_expansion: f64,
+    },
     /// Periodic box spanning [0, lx) × [0, ly) × [0, lz), m.
     PeriodicBox { size: (f64, f64, f64) },
     /// No walls (`Open`), or open space above a rigid plate at z = 0 (`Open(floor: true)`)
@@ -787,6 +797,15 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     non_negative("material.wall_friction", m.wall_friction)?;
     non_negative("material.rolling_friction", m.rolling_friction)?;
     non_negative("material.neck_viscosity", m.neck_viscosity)?;
+    if !m.thermal_expansion.is_finite() || m.thermal_expansion.abs() >= 1e-3 {
+        return Err(err(
+            "material.thermal_expansion",
+            format!(
+                "must be a finite coefficient below 1e-3 1/K in size, got {}",
+                m.thermal_expansion
+            ),
+        ));
+    }
     positive("material.tangential_stiffness", m.tangential_stiffness)?;
     if let Some(e) = m.youngs_modulus {
         positive("material.youngs_modulus", e)?;
@@ -846,7 +865,20 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
         Powder::File(_) => {}
     }
     match &p.container {
-        Container::Die { diameter } => positive("container.diameter", *diameter)?,
+        Container::Die {
+            diameter,
+            thermal_expansion,
+        } => {
+            positive("container.diameter", *diameter)?;
+            if !thermal_expansion.is_finite() || thermal_expansion.abs() >= 1e-3 {
+                return Err(err(
+                    "container.thermal_expansion",
+                    format!(
+                        "must be a finite coefficient below 1e-3 1/K in size, got {thermal_expansion}"
+                    ),
+                ));
+            }
+        }
         Container::PeriodicBox { size } => {
             for v in [size.0, size.1, size.2] {
                 positive("container.size", v)?;

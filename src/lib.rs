@@ -44,6 +44,7 @@ pub mod ron_edit;
 pub mod run;
 pub mod sim;
 pub mod step;
+pub mod thermal;
 pub mod units;
 pub mod workers;
 

@@ -48,6 +48,9 @@ pub struct Process {
     pub pressure: f64,
     /// Rate of change of the applied pressure, Pa/s.
     pub pressure_rate: f64,
+    /// Rate of the temperature ramp, K/s.
+    #[serde(default)]
+    pub temperature_rate: f64,
     /// The active phase.
     pub phase: Option<ActivePhase>,
     /// Contact law of the current step.
@@ -67,6 +70,7 @@ impl Process {
             temperature,
             pressure,
             pressure_rate: 0.0,
+            temperature_rate: 0.0,
             phase: None,
             law: LawChoice::for_temperature(material, temperature),
             mode: StepMode::Advance,
@@ -84,8 +88,14 @@ impl Process {
             };
             self.temperature = p.temperature.0 + (p.temperature.1 - p.temperature.0) * frac;
             self.pressure = p.pressure.0 + (p.pressure.1 - p.pressure.0) * frac;
-            self.pressure_rate = if p.duration > 0.0 && frac < 1.0 {
+            let ramping = p.duration > 0.0 && frac < 1.0;
+            self.pressure_rate = if ramping {
                 (p.pressure.1 - p.pressure.0) / p.duration
+            } else {
+                0.0
+            };
+            self.temperature_rate = if ramping {
+                (p.temperature.1 - p.temperature.0) / p.duration
             } else {
                 0.0
             };

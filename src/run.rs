@@ -65,7 +65,7 @@ pub fn add_recorders(sim: &mut Simulation, out_dir: &Path) -> Result<(), Error> 
                 .filter_map(|ph| ph.spec().and_then(|s| s.pressure))
                 .fold(p.initial_pressure, f64::max);
             let die = match p.container {
-                crate::config::Container::Die { diameter } => Some(diameter / 2.0),
+                crate::config::Container::Die { diameter, .. } => Some(diameter / 2.0),
                 _ => None,
             };
             let sink = crate::record::rerun::RerunSink::create(&path, &p.name, reference, die)

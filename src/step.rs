@@ -226,7 +226,7 @@ impl Plugin for StepPlugin {
         app.add_systems(
             PhysicsStep,
             (
-                (update_profiles, gather_bodies)
+                (update_profiles, gather_bodies, crate::thermal::expand)
                     .chain()
                     .in_set(StepSet::Prepare),
                 update_neighbours.in_set(StepSet::Neighbours),
@@ -292,6 +292,8 @@ type TrackedParticle = (
 /// whole, without reading its rows' ticks; in a table with a change, the rows changed since then
 /// are copied (the same rows as the filter [`EditedParticle`], which is used where the query
 /// cannot be iterated table by table).
+// a system takes what it reads as parameters (bevy's idiom)
+#[allow(clippy::too_many_arguments)]
 pub fn gather_bodies(
     mut bodies: ResMut<SolverBodies>,
     mut verlet: ResMut<VerletList>,
@@ -300,6 +302,7 @@ pub fn gather_bodies(
     tracked: Query<TrackedParticle>,
     edited: Query<ParticleState, EditedParticle>,
     spins: Query<(&ParticleIndex, Ref<AngularVelocity>)>,
+    references: Query<(&ParticleIndex, &ReferenceRadius)>,
 ) {
     let n = count.iter().len();
     let b = &mut *bodies;
@@ -311,6 +314,14 @@ pub fn gather_bodies(
         b.r.resize(n, 0.0);
         b.m.resize(n, 0.0);
         b.w.resize(n, Vec3::zeros());
+        // the reference radii of thermal expansion (every particle of a pipeline has one)
+        b.r0.clear();
+        if references.iter().len() == n {
+            b.r0.resize(n, 0.0);
+            for (i, r0) in &references {
+                b.r0[i.0 as usize] = r0.0;
+            }
+        }
     }
     // angular velocities: the tables with a change since the last gather (all when resized)
     let mut spin = |i: &ParticleIndex, w: &AngularVelocity| b.w[i.0 as usize] = w.0;
@@ -384,6 +395,7 @@ pub fn write_back(
     mut stale: ResMut<ComponentsStale>,
     mut q: Query<(&ParticleIndex, &mut Position, &mut Velocity, &mut Force)>,
     mut spins: Query<(&ParticleIndex, &mut AngularVelocity)>,
+    mut radii: Query<(&ParticleIndex, &mut Radius)>,
 ) {
     if !stale.0 {
         return;
@@ -396,6 +408,12 @@ pub fn write_back(
     }
     for (idx, mut w) in &mut spins {
         w.bypass_change_detection().0 = bodies.w[idx.0 as usize];
+    }
+    if !bodies.rdot.is_empty() {
+        // thermal expansion changed the radii
+        for (idx, mut r) in &mut radii {
+            r.bypass_change_detection().0 = bodies.r[idx.0 as usize];
+        }
     }
     stale.0 = false;
 }
@@ -508,10 +526,12 @@ fn contact_forces(
     };
     let n = bodies.x.len();
     let friction = Friction::between_particles(&material.0);
-    let tangential = if material.0.has_tangential() {
+    // expanding radii: the general pass, whose geometry takes the radii's rates
+    let expanding = !bodies.rdot.is_empty();
+    let tangential = if material.0.has_tangential() || expanding {
         // torques in this step: the pair pass replaces them, or they start at zero
         t.resize(n, Vec3::zeros());
-        if friction.is_none() {
+        if friction.is_none() && !expanding {
             t.fill(Vec3::zeros());
             None
         } else {
@@ -919,6 +939,7 @@ fn measure(
     params: Res<StepParams>,
     mut sample: ResMut<Sample>,
     mut q: Query<(&ParticleIndex, &mut ParticleStress)>,
+    expansion: Res<crate::thermal::ThermalExpansion>,
 ) {
     let law = KelvinVoigt::new(&LawContext {
         material: &material.0,
@@ -977,7 +998,12 @@ fn measure(
         pressure: process.pressure,
         punch_stress,
         height,
-        relative_density: info.solid_volume / volume,
+        // the particles' volume at this temperature (their masses do not change)
+        relative_density: info.solid_volume
+            * expansion
+                .factor(expansion.particles, process.temperature)
+                .powi(3)
+            / volume,
         stress,
         stress_by_particles: res.particle_sum / volume,
         principal_stress: principal_values(&stress),

@@ -275,9 +275,15 @@ fn pair_contact<L: ContactLaw, S: Space, const COMMIT: bool>(
     let n = d * (1.0 / dist);
     let overlap = sum - dist;
     let (vi, vj, wi, wj) = (b.v[i], b.v[j], b.w[i], b.w[j]);
+    // radii that grow (thermal expansion) close the pair too
+    let growth = if b.rdot.is_empty() {
+        0.0
+    } else {
+        b.rdot[i] + b.rdot[j]
+    };
     let g = PairGeometry {
         overlap,
-        approach_rate: (vi - vj).dot(&n),
+        approach_rate: (vi - vj).dot(&n) + growth,
         r_star: ri * rj / sum,
         r_min: ri.min(rj),
         sqrt_reduced_mass,

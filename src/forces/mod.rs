@@ -60,6 +60,11 @@ pub struct SolverBodies {
     /// Torques accumulated in this step, N m: one per particle in a step with tangential
     /// contact forces, empty in a step without (the angular velocities then stay as they are).
     pub t: Vec<Vec3>,
+    /// Radii at the reference temperature, m, and the radii's rates of change, m/s: one per
+    /// particle in a run whose particles expand ([`crate::thermal`]), empty otherwise.
+    pub r0: Vec<f64>,
+    /// See [`SolverBodies::r0`].
+    pub rdot: Vec<f64>,
 }
 
 impl SolverBodies {
@@ -86,6 +91,8 @@ impl SolverBodies {
                 .collect(),
             w: particles.iter().map(|q| q.angular_velocity).collect(),
             t: Vec::new(),
+            r0: Vec::new(),
+            rdot: Vec::new(),
         }
     }
 }

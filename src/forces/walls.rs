@@ -328,10 +328,13 @@ impl NearWalls {
             (Some(l), Some(d)) => {
                 l.build == verlet.builds
                     && l.n == n
-                    && l.radius == die.radius
                     && l.margin == margin
                     && verlet.contraction == 1.0
-                    && d + l.moved + (die.top - l.top).abs() < Self::SAFETY * margin
+                    // a die that expands or contracts moves its wall (thermal expansion), and
+                    // radii that grew take from every gap
+                    && d + l.moved + (die.top - l.top).abs() + (die.radius - l.radius).abs()
+                        + verlet.growth
+                        < Self::SAFETY * margin
             }
             _ => false,
         };

@@ -48,6 +48,9 @@ pub struct VerletList {
     pub contraction: f64,
     /// The largest radius at the last build, m.
     pub r_max: f64,
+    /// How much the radii grew since the last build (thermal expansion), at most, m.
+    #[serde(default)]
+    pub growth: f64,
     /// The largest squared displacement from `reference` (m²), measured by the last
     /// integration; `None` when unknown (the check then measures it).
     #[serde(skip)]
@@ -86,6 +89,7 @@ impl VerletList {
             dirty: true,
             contraction: 1.0,
             r_max: 0.0,
+            growth: 0.0,
             moved: None,
             cell_start: Vec::new(),
             cell_items: Vec::new(),
@@ -126,9 +130,11 @@ impl VerletList {
     /// it. A pair left out was at least `c + skin` apart (c = r_i + r_j ≤ 2 r_max); contracted
     /// by the factor F it is `F (c + skin)` apart in the moving frame, so it stays apart while
     /// the particles moved less than `(F skin − (1 − F) 2 r_max) / 2` each (0: rebuild).
+    /// Radii that grew since the build by up to `growth` (thermal expansion) take that from
+    /// it too: a pair's gap shrinks by both radii's growth.
     pub fn allowed_displacement(&self) -> f64 {
         let f = self.contraction;
-        (0.5 * (f * self.skin - (1.0 - f) * 2.0 * self.r_max)).max(0.0)
+        (0.5 * (f * self.skin - (1.0 - f) * 2.0 * self.r_max) - self.growth).max(0.0)
     }
 
     /// The particles and the box were contracted affinely about the origin by `factor` (< 1,
@@ -167,6 +173,7 @@ impl VerletList {
         self.builds += 1;
         self.dirty = false;
         self.contraction = 1.0;
+        self.growth = 0.0;
         self.moved = Some(0.0);
         if n == 0 {
             self.reference.clear();

@@ -127,6 +127,22 @@ impl Simulation {
             p.initial_pressure,
             &p.material,
         ));
+        let die_expansion = match p.container {
+            crate::config::Container::Die {
+                thermal_expansion, ..
+            } => thermal_expansion,
+            _ => 0.0,
+        };
+        let die_radius = match &walls {
+            Walls::Die(d) => d.geometry.radius,
+            _ => 0.0,
+        };
+        app.insert_resource(crate::thermal::ThermalExpansion {
+            reference_temperature: p.initial_temperature,
+            particles: p.material.thermal_expansion,
+            die: die_expansion,
+            die_radius,
+        });
         app.insert_resource(walls);
         app.insert_resource(VerletList::new(SKIN * r_min));
         app.insert_resource(SpecimenInfo {
@@ -145,6 +161,7 @@ impl Simulation {
                 AngularVelocity(q.angular_velocity),
                 Force::default(),
                 Radius(q.radius),
+                ReferenceRadius(q.radius),
                 Mass(p.material.density * sphere_volume(q.radius)),
                 MaterialId(0),
                 ParticleStress::default(),

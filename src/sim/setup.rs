@@ -58,7 +58,7 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
             let radii = sample_radii(radius, *count, &mut g);
             let vs: f64 = solid_volume(&radii);
             let region = match &p.container {
-                Container::Die { diameter } => {
+                Container::Die { diameter, .. } => {
                     let area = std::f64::consts::PI * diameter * diameter / 4.0;
                     Region::Cylinder {
                         radius: diameter / 2.0,
@@ -136,7 +136,7 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
     let mean_radius = radii.iter().sum::<f64>() / n as f64;
     // container
     let walls = match &p.container {
-        Container::Die { diameter } => {
+        Container::Die { diameter, .. } => {
             let radius = diameter / 2.0;
             for (k, q) in particles.iter().enumerate() {
                 let rho = (q.position.x.powi(2) + q.position.y.powi(2)).sqrt();
