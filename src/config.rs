@@ -424,6 +424,9 @@ pub enum Phase {
     Cooling(PhaseSpec),
     /// Pressure release.
     Unloading(PhaseSpec),
+    /// Removes the die wall and the top punch: the compact stands on the bottom punch as on a
+    /// plate (`Open(floor: true)`) for the phases that follow. Needs a die at zero pressure.
+    Ejection(PhaseSpec),
 }
 
 /// The common settings of every phase except `Filling`.
@@ -567,7 +570,8 @@ impl Phase {
             | Phase::Heating(s)
             | Phase::Sintering(s)
             | Phase::Cooling(s)
-            | Phase::Unloading(s) => Some(s),
+            | Phase::Unloading(s)
+            | Phase::Ejection(s) => Some(s),
         }
     }
     /// The phase's integrator override, if any.
@@ -900,8 +904,37 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     if p.phases.is_empty() {
         return Err(err("phases", "needs at least one phase".into()));
     }
+    // the applied pressure as the phases leave it, and whether the die is still there
+    let mut pressure = p.initial_pressure;
+    let mut ejected = false;
     for (k, ph) in p.phases.iter().enumerate() {
         let base = format!("phases.{k}");
+        if let Phase::Ejection(_) = ph {
+            if !matches!(p.container, Container::Die { .. }) {
+                return Err(err(&base, "Ejection needs a Die container".into()));
+            }
+            if ejected {
+                return Err(err(&base, "the die is already ejected".into()));
+            }
+            if pressure > 0.0 {
+                return Err(err(
+                    &base,
+                    format!(
+                        "the punch still presses at {pressure} Pa: unload to 0 (Unloading(…, pressure: 0.0)) before the ejection"
+                    ),
+                ));
+            }
+        }
+        if let Some(pr) = ph.spec().and_then(|s| s.pressure) {
+            if (ejected || matches!(ph, Phase::Ejection(_))) && pr > 0.0 {
+                return Err(err(
+                    &format!("{base}.pressure"),
+                    "there is no punch after the ejection".into(),
+                ));
+            }
+            pressure = pr;
+        }
+        ejected |= matches!(ph, Phase::Ejection(_));
         if let Some(i) = ph.integrator() {
             validate_integrator(&i, &format!("{base}.integrator"), &err)?;
         }

@@ -49,6 +49,11 @@ pub struct Sample {
     pub bottom_punch_stress: f64,
     /// [`asymmetry`] of the specimen stress `stress`.
     pub stress_asymmetry: f64,
+    /// The particles' extent along z, `max(z + r) − min(z − r)`, m.
+    pub specimen_height: f64,
+    /// The particles' extent across the axis, `2 max(ρ + r)` with ρ the distance from the die's
+    /// axis (without a die: from the vertical through the particles' centroid), m.
+    pub specimen_diameter: f64,
     /// Largest overlap relative to the smaller radius.
     pub max_relative_overlap: f64,
     /// Stress, density and coordination fields over layers and rings.
@@ -305,6 +310,32 @@ pub fn stresses<S: Space>(
         die_force,
         contact_count,
     }
+}
+
+/// The particles' extent: height `max(z + r) − min(z − r)` and diameter `2 max(ρ + r)`, ρ the
+/// distance from the vertical through `axis` (x, y), m; zeros without particles.
+pub fn specimen_extent(bodies: &SolverBodies, axis: (f64, f64)) -> (f64, f64) {
+    if bodies.x.is_empty() {
+        return (0.0, 0.0);
+    }
+    let (mut lo, mut hi, mut reach) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    for (x, &r) in bodies.x.iter().zip(&bodies.r) {
+        lo = lo.min(x.z - r);
+        hi = hi.max(x.z + r);
+        let rho = ((x.x - axis.0).powi(2) + (x.y - axis.1).powi(2)).sqrt();
+        reach = reach.max(rho + r);
+    }
+    (hi - lo, 2.0 * reach)
+}
+
+/// The vertical through the particles' centroid, (x, y), m.
+pub fn centroid_axis(bodies: &SolverBodies) -> (f64, f64) {
+    let n = bodies.x.len().max(1) as f64;
+    let (sx, sy) = bodies
+        .x
+        .iter()
+        .fold((0.0, 0.0), |(a, b), x| (a + x.x, b + x.y));
+    (sx / n, sy / n)
 }
 
 /// The wall contacts a stress measurement adds.

@@ -959,7 +959,17 @@ fn measure(
         Walls::Periodic(p) => stresses(p, &bodies, &contacts, walls_measured, s, k),
         _ => stresses(&FreeSpace, &bodies, &contacts, walls_measured, s, k),
     };
-    let volume = walls.volume().unwrap_or(info.solid_volume);
+    let axis = match &*walls {
+        Walls::Die(_) => (0.0, 0.0),
+        _ => crate::measure::centroid_axis(&bodies),
+    };
+    let (specimen_height, specimen_diameter) = crate::measure::specimen_extent(&bodies, axis);
+    // without a die or a box, the volume of the particles' extent: the cylinder that holds them
+    let volume = walls.volume().unwrap_or_else(|| {
+        let v =
+            std::f64::consts::PI / 4.0 * specimen_diameter * specimen_diameter * specimen_height;
+        if v > 0.0 { v } else { info.solid_volume }
+    });
     for (idx, mut ps) in &mut q {
         ps.0 = res.particle[idx.0 as usize];
     }
@@ -1015,6 +1025,8 @@ fn measure(
         wall_traction,
         bottom_punch_stress,
         stress_asymmetry: crate::measure::asymmetry(&stress),
+        specimen_height,
+        specimen_diameter,
         max_relative_overlap: tally
             .pairs
             .max_relative_overlap

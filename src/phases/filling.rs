@@ -180,7 +180,7 @@ fn settling(
     }
 }
 
-fn deposition_forces(
+pub fn deposition_forces(
     mut bodies: ResMut<SolverBodies>,
     fill: Res<FillingState>,
     params: Res<StepParams>,

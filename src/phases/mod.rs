@@ -4,6 +4,7 @@
 //! |---|---|---|---|---|
 //! | `Filling` | [`filling::FillingPlugin`] | the fill's time scales and targets | deposition gravity and settling drag; contracting walls | settled (then at rest, punch placed) or out of budget |
 //! | `Compaction`, `Heating`, `Sintering`, `Cooling`, `Unloading` | [`pressing::PressingPlugin`] | — | pressure-controlled top punch (die only) | its duration is reached |
+//! | `Ejection` | [`ejection::EjectionPlugin`] | the die wall and the top punch removed: the bottom punch becomes a plate | — | its duration is reached |
 //!
 //! The run driver ([`crate::sim::driver`]) enters a phase by setting the [`ProcessPhase`]
 //! state (its `OnEnter` systems run), steps it, and runs the [`PhaseCheck`] schedule after each
@@ -14,6 +15,7 @@
 //! contact law follows the temperature (sintering at or above `sintering_onset`), so heating,
 //! sintering and cooling differ from compaction through their profiles.
 
+pub mod ejection;
 pub mod filling;
 pub mod pressing;
 
@@ -75,13 +77,15 @@ pub enum ProcessPhase {
     Cooling,
     /// Pressure release.
     Unloading,
+    /// The die wall and the top punch removed.
+    Ejection,
     /// After the last phase.
     Finished,
 }
 
 impl ProcessPhase {
     /// Every phase, in the order of a process.
-    pub const ALL: [ProcessPhase; 8] = [
+    pub const ALL: [ProcessPhase; 9] = [
         ProcessPhase::Setup,
         ProcessPhase::Filling,
         ProcessPhase::Compaction,
@@ -89,6 +93,7 @@ impl ProcessPhase {
         ProcessPhase::Sintering,
         ProcessPhase::Cooling,
         ProcessPhase::Unloading,
+        ProcessPhase::Ejection,
         ProcessPhase::Finished,
     ];
 
@@ -102,6 +107,7 @@ impl ProcessPhase {
             ProcessPhase::Sintering => "sintering",
             ProcessPhase::Cooling => "cooling",
             ProcessPhase::Unloading => "unloading",
+            ProcessPhase::Ejection => "ejection",
             ProcessPhase::Finished => "finished",
         }
     }
@@ -130,6 +136,7 @@ impl ProcessPhase {
             P::Sintering(_) => ProcessPhase::Sintering,
             P::Cooling(_) => ProcessPhase::Cooling,
             P::Unloading(_) => ProcessPhase::Unloading,
+            P::Ejection(_) => ProcessPhase::Ejection,
         }
     }
 }
@@ -147,6 +154,10 @@ impl Plugin for PhasePlugins {
     fn build(&self, app: &mut App) {
         app.add_schedule(crate::step::serial_schedule(PhaseCheck));
         app.init_resource::<PhaseClock>();
-        app.add_plugins((filling::FillingPlugin, pressing::PressingPlugin));
+        app.add_plugins((
+            filling::FillingPlugin,
+            pressing::PressingPlugin,
+            ejection::EjectionPlugin,
+        ));
     }
 }

@@ -44,6 +44,8 @@ pub const COLUMNS: &[&str] = &[
     "rotational_energy",
     "bottom_punch_stress",
     "stress_asymmetry",
+    "specimen_height",
+    "specimen_diameter",
 ];
 
 /// Writes the CSV file. The header is written with the first sample, since the field columns
@@ -115,6 +117,8 @@ pub fn row(s: &Sample) -> String {
     cells.push(s.rotational_energy.to_string());
     cells.push(s.bottom_punch_stress.to_string());
     cells.push(s.stress_asymmetry.to_string());
+    cells.push(s.specimen_height.to_string());
+    cells.push(s.specimen_diameter.to_string());
     for c in s.fields.layers.iter().chain(&s.fields.rings) {
         cells.push(c.axial().to_string());
         cells.push(c.radial().to_string());

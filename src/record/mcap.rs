@@ -64,6 +64,8 @@ pub fn process_json(s: &Sample) -> Value {
         "rotational_energy": s.rotational_energy,
         "bottom_punch_stress": s.bottom_punch_stress,
         "stress_asymmetry": s.stress_asymmetry,
+        "specimen_height": s.specimen_height,
+        "specimen_diameter": s.specimen_diameter,
         "stress_axial": s.axial(),
         "stress_radial": s.radial(),
         "wall_traction": s.wall_traction,
