@@ -24,6 +24,7 @@ pub mod config;
 pub mod contact;
 pub mod container;
 pub mod error;
+pub mod fit;
 pub mod forces;
 #[cfg(feature = "mcap")]
 pub mod inspect;

@@ -110,6 +110,28 @@ enum Command {
         #[arg(long, default_value = "recordings")]
         out: PathBuf,
     },
+    /// Fit one or two parameters to a measured density curve (columns time, relative_density):
+    /// writes OUT/NAME_fitted.ron and a plot of the measured against the simulated curve.
+    Fit {
+        /// Pipeline file (RON).
+        file: PathBuf,
+        /// The measured curve (CSV with the columns time, s, and relative_density).
+        #[arg(long, value_name = "CSV")]
+        data: PathBuf,
+        /// A parameter and its range: PATH=LOW..HIGH (e.g.
+        /// material.boundary_diffusion.activation_energy=2.0e5..4.0e5); once or twice.
+        #[arg(long = "param", value_name = "PATH=LOW..HIGH", required = true)]
+        param: Vec<String>,
+        /// Override a field: PATH=VALUE.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// Iterations of the simplex search at most.
+        #[arg(long, default_value_t = 40)]
+        max_iterations: u64,
+        /// Output directory.
+        #[arg(long, default_value = "recordings")]
+        out: PathBuf,
+    },
     /// Validate a pipeline and print the resolved run.
     Check {
         /// Pipeline file (RON).
@@ -301,6 +323,113 @@ fn command(cli: Cli) -> ExitCode {
         #[cfg(feature = "mcap")]
         Command::Inspect { recording } => (|| {
             print!("{}", sinterdem::inspect::inspect(&recording)?);
+            Ok(())
+        })(),
+        Command::Fit {
+            file,
+            data,
+            param,
+            set,
+            max_iterations,
+            out,
+        } => (|| {
+            let loaded = load_pipeline(&file, &set)?;
+            let params = param
+                .iter()
+                .map(|p| sinterdem::fit::FitParam::parse(p))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|m| sinterdem::error::InputError::new(&file, 0, 0, "--param", m))?;
+            let measured = sinterdem::fit::Curve::read(&data)?;
+            let names: Vec<&str> = params.iter().map(|p| p.path.as_str()).collect();
+            println!(
+                "fitting {} to {} ({} points)",
+                names.join(", "),
+                data.display(),
+                measured.time.len()
+            );
+            let result = sinterdem::fit::fit(
+                &loaded,
+                &params,
+                &measured,
+                max_iterations,
+                |k: usize, values: &[f64], rms: f64| {
+                    let shown: Vec<String> = values.iter().map(|v| format!("{v:.6e}")).collect();
+                    println!(
+                        "run {k:>3}: {} → rms density difference {rms:.3e}",
+                        shown.join(", ")
+                    );
+                },
+            )?;
+            std::fs::create_dir_all(&out).map_err(|e| {
+                sinterdem::error::InputError::new(
+                    &out,
+                    0,
+                    0,
+                    "--out",
+                    format!("cannot create: {e}"),
+                )
+            })?;
+            let name = &loaded.pipeline.name;
+            let fitted = out.join(format!("{name}_fitted.ron"));
+            std::fs::write(&fitted, &result.pipeline.source).map_err(|e| {
+                sinterdem::error::InputError::new(
+                    &fitted,
+                    0,
+                    0,
+                    "--out",
+                    format!("cannot write: {e}"),
+                )
+            })?;
+            for (p, v) in params.iter().zip(&result.values) {
+                println!(
+                    "fitted {} = {v:.6e} (range {:e}..{:e})",
+                    p.path, p.low, p.high
+                );
+            }
+            println!(
+                "rms density difference {:.3e} after {} runs; pipeline {}",
+                result.rms,
+                result.evaluations,
+                fitted.display()
+            );
+            #[cfg(feature = "plots")]
+            {
+                use sinterdem::plots::{Chart, Series, write_figure};
+                let minutes = |c: &sinterdem::fit::Curve| -> Vec<(f64, f64)> {
+                    c.time
+                        .iter()
+                        .zip(&c.density)
+                        .map(|(t, d)| (t / 60.0, *d))
+                        .collect()
+                };
+                let chart = Chart {
+                    title: format!("{name}: measured and fitted density"),
+                    x_label: "process time [min]".into(),
+                    y_label: "relative density".into(),
+                    series: vec![
+                        Series {
+                            label: "measured".into(),
+                            points: minutes(&measured),
+                            colour: plotters::style::RGBColor(0, 0, 0),
+                        },
+                        Series {
+                            label: "simulated, fitted".into(),
+                            points: minutes(&result.simulated),
+                            colour: plotters::style::RGBColor(213, 94, 0),
+                        },
+                    ],
+                    ..Default::default()
+                };
+                match write_figure(
+                    &out.join(format!("{name}_fit")),
+                    &[chart],
+                    (1, 1),
+                    (900, 600),
+                ) {
+                    Ok(files) => println!("plot {}", files[0].display()),
+                    Err(e) => eprintln!("warning: the fit's plot was not written: {e}"),
+                }
+            }
             Ok(())
         })(),
         Command::Bench {
