@@ -592,6 +592,8 @@ pub struct LoadedPipeline {
     pub path: PathBuf,
     /// The source text after `--set` overrides.
     pub source: String,
+    /// The `--set` overrides applied, in order (`PATH=VALUE`).
+    pub overrides: Vec<String>,
 }
 
 /// Read, override and validate a pipeline file.
@@ -668,6 +670,7 @@ pub fn parse_pipeline(
         pipeline,
         path: path.to_path_buf(),
         source,
+        overrides: overrides.to_vec(),
     };
     validate(&loaded)?;
     Ok(loaded)

@@ -264,7 +264,25 @@ pub fn apply_override(source: &str, assignment: &str) -> Result<String, String> 
                 &source[inside..]
             ))
         }
-        Walk::Lost(_) => Err(format!("no field `{path}` in the pipeline")),
+        Walk::Lost(_) => {
+            // the deepest part of the path the pipeline states, and the first that it lacks
+            let parts: Vec<&str> = path.split('.').collect();
+            let known = (1..parts.len())
+                .rev()
+                .find(|&k| matches!(walk(source, &parts[..k].join(".")), Walk::Found(..)));
+            match known {
+                Some(k) if k + 1 < parts.len() => {
+                    let (have, lacks) = (parts[..k].join("."), parts[..=k].join("."));
+                    Err(format!(
+                        "`{have}` has no `{}`: give it whole, as `--set {lacks}=…` with its \
+                         required fields (e.g. `--set {lacks}=Integrator(time_step: Auto(safety: 0.2), \
+                         mass_scaling: 1e11)` for an integrator)",
+                        parts[k]
+                    ))
+                }
+                _ => Err(format!("no field `{path}` in the pipeline")),
+            }
+        }
     }
 }
 
@@ -319,6 +337,16 @@ mod tests {
             let out = apply_override(SRC, &format!("integrator.mass_scaling={good}")).unwrap();
             assert!(out.contains(good), "{good}");
         }
+    }
+
+    #[test]
+    fn an_override_inside_a_missing_struct_says_to_give_the_struct_whole() {
+        let e = apply_override(SRC, "phases.1.integrator.mass_scaling=1e11").unwrap_err();
+        assert!(e.contains("`phases.1` has no `integrator`"), "{e}");
+        let whole =
+            "phases.1.integrator=Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e11)";
+        let out = apply_override(SRC, whole).unwrap();
+        assert!(out.contains("Compaction(integrator: Integrator("), "{out}");
     }
 
     #[test]

@@ -189,3 +189,71 @@ fn without_plugins_the_mcap_process_messages_carry_no_extra_object() {
     let v = serde_json::from_slice::<serde_json::Value>(&m.1).unwrap();
     assert!(v.get("extra").is_none(), "{v}");
 }
+
+#[test]
+fn the_mcap_schema_its_messages_and_the_csv_columns_list_the_same_quantities() {
+    let out = run_small_die("schema");
+    let bytes = std::fs::read(out.join("small_die.mcap")).unwrap();
+    let mut schema_keys: Vec<String> = Vec::new();
+    let mut message_keys: Vec<String> = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/process" {
+            continue;
+        }
+        if schema_keys.is_empty() {
+            let schema = m.channel.schema.as_ref().expect("a schema");
+            let s: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            schema_keys = s["properties"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .cloned()
+                .collect();
+        }
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        message_keys = v.as_object().unwrap().keys().cloned().collect();
+    }
+    // `extra` is in the messages only when a plugin adds a column
+    let optional = ["extra"];
+    for k in &message_keys {
+        assert!(
+            schema_keys.contains(k),
+            "the schema leaves out the messages' `{k}`"
+        );
+    }
+    for k in &schema_keys {
+        assert!(
+            message_keys.contains(k) || optional.contains(&k.as_str()),
+            "the messages lack the schema's `{k}`"
+        );
+    }
+    // every fixed CSV column is a message quantity (tensors and triples as arrays)
+    let as_message = |c: &str| -> String {
+        if c.starts_with("stress_") && c.len() == "stress_xx".len() && c != "stress_axial" {
+            "stress".into()
+        } else if c.starts_with("principal_") {
+            "principal_stress".into()
+        } else if c.starts_with("particle_stress_") {
+            "particle_stress".into()
+        } else {
+            c.to_string()
+        }
+    };
+    let mapped: Vec<String> = sinterdem::record::csv::COLUMNS
+        .iter()
+        .map(|c| as_message(c))
+        .collect();
+    for m in &mapped {
+        assert!(
+            message_keys.contains(m),
+            "the MCAP messages lack the CSV's `{m}`"
+        );
+    }
+    for k in &message_keys {
+        assert!(
+            mapped.contains(k) || k == "fields",
+            "the CSV has no column for the messages' `{k}`"
+        );
+    }
+}

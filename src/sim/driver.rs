@@ -454,9 +454,8 @@ impl Simulation {
             };
             let message = match self.write_checkpoint(c, phase_wall) {
                 Some(Ok(path)) => format!(
-                    "{message}; checkpoint written: continue with `sinterdem run {} --resume {}`",
-                    self.loaded.path.display(),
-                    path.display()
+                    "{message}; checkpoint written: continue with `{}`",
+                    continue_command(&self.loaded, &path)
                 ),
                 Some(Err(w)) => format!("{message}; the checkpoint could not be written: {w}"),
                 None => message,
@@ -583,6 +582,32 @@ fn energy_ratio(energies: &[(f64, f64)]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_continue_command_keeps_the_output_directory_and_the_overrides() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/pipelines/small_die.ron"
+        ))
+        .unwrap();
+        let overrides = [
+            "powder.count=200".to_string(),
+            "phases.1.pressure=20.0e6".to_string(),
+        ];
+        let loaded = crate::config::parse_pipeline(
+            &text,
+            std::path::Path::new("my runs/small_die.ron"),
+            &overrides,
+        )
+        .unwrap();
+        let cmd =
+            super::continue_command(&loaded, std::path::Path::new("out/small_die.checkpoint"));
+        assert_eq!(
+            cmd,
+            "sinterdem run 'my runs/small_die.ron' --out out --set powder.count=200 \
+             --set phases.1.pressure=20.0e6 --resume out/small_die.checkpoint"
+        );
+    }
+
     use super::advance_past;
     use crate::phases::ProcessPhase;
     use crate::sim::{PhasePlan, cadence_warnings};
@@ -636,4 +661,33 @@ mod tests {
         // the filling takes no samples on the cadence
         assert!(cadence_warnings(&plan(ProcessPhase::Filling), 1e-4, 1e-4, true).is_empty());
     }
+}
+
+/// The command that continues the run of `loaded` from the checkpoint at `checkpoint`: the same
+/// file, the same `--set` overrides, the output directory the checkpoint is in.
+pub fn continue_command(
+    loaded: &crate::config::LoadedPipeline,
+    checkpoint: &std::path::Path,
+) -> String {
+    let quote = |s: &str| {
+        if !s.is_empty()
+            && s.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c))
+        {
+            s.to_string()
+        } else {
+            format!("'{}'", s.replace('\'', "'\\''"))
+        }
+    };
+    let mut cmd = format!(
+        "sinterdem run {}",
+        quote(&loaded.path.display().to_string())
+    );
+    if let Some(dir) = checkpoint.parent().filter(|d| !d.as_os_str().is_empty()) {
+        cmd += &format!(" --out {}", quote(&dir.display().to_string()));
+    }
+    for o in &loaded.overrides {
+        cmd += &format!(" --set {}", quote(o));
+    }
+    cmd + &format!(" --resume {}", quote(&checkpoint.display().to_string()))
 }
