@@ -85,6 +85,11 @@ pub struct Material {
     /// Default 0.01.
     #[serde(default = "default_min_neck")]
     pub min_neck_radius: f64,
+    /// Plastic fraction p of the compaction law (Walton & Braun 1986): loading follows the
+    /// softer `k_n (1 − p)`, unloading the elastic `k_n`, so a contact keeps `p` of its
+    /// largest overlap as a permanent one; in [0, 1). Default 0 (elastic, the paper's law).
+    #[serde(default)]
+    pub plasticity: f64,
     /// Coulomb friction coefficient μ of particle–particle contacts, ≥ 0. Default 0
     /// (frictionless, the paper's model).
     #[serde(default)]
@@ -804,6 +809,12 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     non_negative("material.wall_friction", m.wall_friction)?;
     non_negative("material.rolling_friction", m.rolling_friction)?;
     non_negative("material.neck_viscosity", m.neck_viscosity)?;
+    if !(m.plasticity.is_finite() && (0.0..1.0).contains(&m.plasticity)) {
+        return Err(err(
+            "material.plasticity",
+            format!("must be in [0, 1), got {}", m.plasticity),
+        ));
+    }
     if !m.thermal_expansion.is_finite() || m.thermal_expansion.abs() >= 1e-3 {
         return Err(err(
             "material.thermal_expansion",

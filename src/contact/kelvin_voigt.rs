@@ -10,6 +10,13 @@ use super::{ContactLaw, ContactState, LawContext, PairGeometry, SpringDashpot};
 /// `u_0` is the permanent overlap a contact kept from sintering (0 for a fresh contact).
 /// A bonded neck (see [`super::sintering`]) stays an elastic bond `F = k_n (u − u_0)` that
 /// may carry tension, under either law.
+///
+/// With the material's `plasticity` p > 0 the spring is Walton & Braun's (1986, eq. 1–2):
+/// loading follows `k_n (1 − p) u`, unloading `k_n (u − u_0)` with the permanent overlap
+/// `u_0 = p u_max` — written here as `u_0 ← min(max(u_0, p u), u)` at every committed step,
+/// which gives both branches with one formula. A contact whose overlap falls below `u_0` carries
+/// no force but stays a contact (a green compact keeps its flattened contacts when unloaded),
+/// and its permanent overlap follows the overlap down, so a later law starts from zero force.
 #[derive(Debug, Clone, Copy)]
 pub struct KelvinVoigt {
     /// Contact stiffness k_n, N/m.
@@ -18,6 +25,8 @@ pub struct KelvinVoigt {
     pub damping_ratio: f64,
     /// ζ · 2 √k_n, so that c_n = this · √m* (eq. 9, 10), √(N/m).
     damping_per_root_mass: f64,
+    /// Walton & Braun's plastic fraction p (0: elastic).
+    pub plasticity: f64,
 }
 
 impl KelvinVoigt {
@@ -37,6 +46,7 @@ impl KelvinVoigt {
             stiffness,
             damping_ratio,
             damping_per_root_mass: damping_ratio * 2.0 * stiffness.sqrt(),
+            plasticity: 0.0,
         }
     }
 }
@@ -49,10 +59,17 @@ impl ContactLaw for KelvinVoigt {
     const HISTORY: bool = false;
 
     fn new(ctx: &LawContext) -> Self {
-        KelvinVoigt::with(ctx.material.contact_stiffness, ctx.material.damping_ratio)
+        KelvinVoigt {
+            plasticity: ctx.material.plasticity,
+            ..KelvinVoigt::with(ctx.material.contact_stiffness, ctx.material.damping_ratio)
+        }
     }
 
     fn spring_dashpot(&self) -> Option<SpringDashpot> {
+        // the vector kernel commits no permanent overlap
+        if self.plasticity > 0.0 {
+            return None;
+        }
         Some(SpringDashpot {
             stiffness: self.stiffness,
             damping_per_root_mass: self.damping_per_root_mass,
@@ -61,6 +78,24 @@ impl ContactLaw for KelvinVoigt {
 
     #[inline]
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
+        if self.plasticity > 0.0 && !s.bonded {
+            // Walton & Braun: the permanent overlap follows the largest overlap
+            // (never beyond the overlap itself: a contact unloaded past its permanent overlap
+            // carries no force, and keeps only what it has, so that a law that follows — the
+            // sintering law's Maxwell spring — starts from that zero force, not from tension)
+            let permanent = s
+                .rest_overlap
+                .max(self.plasticity * g.overlap)
+                .min(g.overlap.max(0.0));
+            let elastic = self.stiffness * (g.overlap - permanent);
+            if COMMIT {
+                s.prev_overlap = g.overlap;
+                s.touching = true;
+                s.rest_overlap = permanent;
+            }
+            return (elastic + self.damping_from_root(g.sqrt_reduced_mass) * g.approach_rate)
+                .max(0.0);
+        }
         let elastic = self.stiffness * (g.overlap - s.rest_overlap);
         if COMMIT {
             s.prev_overlap = g.overlap;

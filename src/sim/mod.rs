@@ -328,7 +328,8 @@ impl Simulation {
             .state
             .iter()
             .any(|s| s.bonded || s.rest_overlap != 0.0);
-        params.history = later || kept;
+        // a plastic compaction law writes permanent overlaps
+        params.history = later || kept || material.plasticity > 0.0;
         world.insert_resource(params);
     }
 
