@@ -30,6 +30,7 @@ VARIANTS = [
     ("friction 0.3", "particle friction only", ["material.friction=0.3"]),
     ("die-wall friction 0.2", "wall friction only", ["material.wall_friction=0.2"]),
     ("neck viscosity 1", "necks resist sliding (η_t = 1)", ["material.neck_viscosity=1.0"]),
+    ("neck viscosity 0.1", "necks resist sliding (η_t = 0.1)", ["material.neck_viscosity=0.1"]),
     ("neck viscosity 0.01", "necks resist sliding weakly (η_t = 0.01)", ["material.neck_viscosity=0.01"]),
     ("all friction", "friction 0.3, wall 0.2, η_t = 1 (pipelines/nial_hot_pressing_friction.ron)",
      ["material.friction=0.3", "material.wall_friction=0.2", "material.neck_viscosity=1.0"]),
