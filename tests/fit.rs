@@ -9,7 +9,7 @@ fn a_curve_made_with_a_known_activation_energy_is_fitted_back_within_two_per_cen
     let q = 3.0e5;
     let path = "material.boundary_diffusion.activation_energy";
     let truth = common::test_pipeline(
-        "small_hot_press.ron",
+        "small_fit.ron",
         &["powder.count=150", "phases.3.duration=30.0"],
     );
     let param = FitParam::parse(&format!("{path}=2.0e5..4.0e5")).unwrap();
@@ -21,7 +21,7 @@ fn a_curve_made_with_a_known_activation_energy_is_fitted_back_within_two_per_cen
     );
     // the pipeline to fit starts 20 % away
     let start = common::test_pipeline(
-        "small_hot_press.ron",
+        "small_fit.ron",
         &[
             "powder.count=150",
             "phases.3.duration=30.0",
