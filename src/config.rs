@@ -116,6 +116,11 @@ pub struct Material {
     /// neck slides freely, the paper's model).
     #[serde(default)]
     pub neck_viscosity: f64,
+    /// Take the sintering law's Maxwell spring from the Hertz stiffness `2 E* √(R* u)` of each
+    /// contact instead of the constant `contact_stiffness` (as the Kratos implementation of the
+    /// law does); needs `youngs_modulus` and `poisson_ratio`. Default false.
+    #[serde(default)]
+    pub hertzian_sintering: bool,
     /// Young's modulus E of the particles, Pa (for `contact: "hertz_mindlin"`).
     #[serde(default)]
     pub youngs_modulus: Option<f64>,
@@ -827,6 +832,13 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     positive("material.tangential_stiffness", m.tangential_stiffness)?;
     if let Some(e) = m.youngs_modulus {
         positive("material.youngs_modulus", e)?;
+    }
+    if m.hertzian_sintering && (m.youngs_modulus.is_none() || m.poisson_ratio.is_none()) {
+        return Err(err(
+            "material.hertzian_sintering",
+            "a Hertzian Maxwell spring needs material.youngs_modulus and material.poisson_ratio"
+                .into(),
+        ));
     }
     if let Some(nu) = m.poisson_ratio
         && !(nu.is_finite() && (0.0..0.5).contains(&nu))

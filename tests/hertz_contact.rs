@@ -89,3 +89,63 @@ fn a_damped_hertz_collision_rebounds_slower_the_more_it_is_damped() {
         "restitution {e1} at ζ = 0.1, {e2} at ζ = 0.3"
     );
 }
+
+#[test]
+fn a_hertzian_maxwell_spring_has_the_hertz_stiffness_of_the_contact() {
+    use sinterdem::contact::sintering::Sintering;
+    use sinterdem::contact::{ContactLaw, ContactState, LawContext, PairGeometry};
+    let text = format!(
+        "Pipeline(name: \"h\", material: Material(name: \"m\", density: {RHO}, \
+         contact_stiffness: 1.0e5, damping_ratio: 0.1, youngs_modulus: {E:e}, poisson_ratio: {NU}, \
+         hertzian_sintering: true), powder: Particles([(0.0, 0.0, 0.0, {R})]), container: Open, \
+         integrator: Integrator(time_step: Fixed(1e-9), mass_scaling: 1.0), \
+         phases: [Sintering(duration: 1.0)])"
+    );
+    let loaded =
+        sinterdem::config::parse_pipeline(&text, std::path::Path::new("h.ron"), &[]).unwrap();
+    let law = Sintering::new(&LawContext {
+        material: &loaded.pipeline.material,
+        temperature: 1673.15,
+    });
+    let (r_star, u) = (R / 2.0, 1e-7);
+    let g = PairGeometry {
+        overlap: u,
+        approach_rate: 0.0,
+        r_star,
+        r_min: R,
+        sqrt_reduced_mass: 1e-6,
+        dt: 1e-9,
+    };
+    // a bonded neck is the elastic spring alone: F = k (u − u_0) with k = 2 E* √(R* u)
+    let mut s = ContactState {
+        bonded: true,
+        touching: true,
+        prev_overlap: u,
+        ..Default::default()
+    };
+    let f = law.normal_force::<false>(&g, &mut s);
+    let e_star = E / (2.0 * (1.0 - NU * NU));
+    let k = 2.0 * e_star * (r_star * u).sqrt();
+    assert!(
+        (f / (k * u) - 1.0).abs() < 1e-12,
+        "force {f:e}, Hertz spring {:e}",
+        k * u
+    );
+    assert!(
+        law.sintering().is_none(),
+        "a Hertzian spring is not the vector kernel's"
+    );
+}
+
+#[test]
+fn a_hertzian_maxwell_spring_without_the_moduli_is_refused() {
+    let text = "Pipeline(name: \"h\", material: Material(name: \"m\", density: 5910.0, \
+         contact_stiffness: 1.0e5, damping_ratio: 0.1, hertzian_sintering: true), \
+         powder: Particles([(0.0, 0.0, 0.0, 1e-5)]), container: Open, \
+         integrator: Integrator(time_step: Fixed(1e-9), mass_scaling: 1.0), \
+         phases: [Sintering(duration: 1.0)])";
+    let e = sinterdem::config::parse_pipeline(text, std::path::Path::new("h.ron"), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("hertzian_sintering"), "{e}");
+}

@@ -50,6 +50,8 @@ pub struct Sintering {
     pub(crate) eta_per_a4: f64,
     /// a_min / R*.
     pub(crate) min_neck_fraction: f64,
+    /// 2 E* of a Hertzian Maxwell spring (`hertzian_sintering`), Pa; 0 for the constant `k_n`.
+    pub(crate) hertz_modulus: f64,
 }
 
 /// Effective grain-boundary diffusion coefficient D_b = D_g δ_g Ω / (k T) (eq. 18), m⁵/(J s).
@@ -58,6 +60,20 @@ pub fn effective_diffusion(material: &Material, temperature: f64) -> f64 {
 }
 
 impl Sintering {
+    /// The Maxwell spring's stiffness at this contact: `k_n`, or with `hertzian_sintering` the
+    /// Hertz tangent stiffness `2 E* √(R* u)` of the contact (as the Kratos implementation of
+    /// this law takes it), its radius floored at a_min (N/m).
+    #[inline]
+    pub fn spring_stiffness(&self, g: &PairGeometry) -> f64 {
+        if self.hertz_modulus == 0.0 {
+            return self.stiffness;
+        }
+        let a = (g.r_star * g.overlap.max(0.0))
+            .sqrt()
+            .max(self.min_neck_fraction * g.r_star);
+        self.hertz_modulus * a
+    }
+
     /// Equilibrium neck radius a_eq = r_min sin(Ψ/2), m.
     #[inline]
     pub fn equilibrium_neck(&self, r_min: f64) -> f64 {
@@ -99,7 +115,7 @@ impl ContactLaw for Sintering {
         let bonded = s.bonded;
         let neck = self.neck_radius(g.overlap, g.r_star, g.r_min);
         let normal = self.normal_force::<COMMIT>(g, s);
-        let kt = friction.stiffness_ratio * self.stiffness;
+        let kt = friction.stiffness_ratio * self.spring_stiffness(g);
         let before = -Friction::turned(*spring, k.normal) * kt;
         let elastic = || before - k.slip * (kt * g.dt);
         let force = if bonded {
@@ -129,7 +145,8 @@ impl ContactLaw for Sintering {
     }
 
     fn sintering(&self) -> Option<Sintering> {
-        Some(*self)
+        // the vector kernel takes a constant spring
+        (self.hertz_modulus == 0.0).then_some(*self)
     }
 
     fn new(ctx: &LawContext) -> Self {
@@ -147,12 +164,16 @@ impl ContactLaw for Sintering {
                 f64::INFINITY
             },
             min_neck_fraction: m.min_neck_radius,
+            hertz_modulus: match (m.hertzian_sintering, m.youngs_modulus, m.poisson_ratio) {
+                (true, Some(e), Some(nu)) => 2.0 * e / (2.0 * (1.0 - nu * nu)),
+                _ => 0.0,
+            },
         }
     }
 
     #[inline]
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
-        let k = self.stiffness;
+        let k = self.spring_stiffness(g);
         if s.bonded {
             if COMMIT {
                 s.prev_overlap = g.overlap;
