@@ -505,6 +505,10 @@ pub struct Record {
     /// false.
     #[serde(default)]
     pub packing_phases: bool,
+    /// Write a ParaView series of the particle snapshots, `NAME.pvd` with the snapshots in
+    /// `NAME_vtk/` (every `particles_every`). Default false.
+    #[serde(default)]
+    pub vtk: bool,
     /// Number of layers along the die axis for the stress fields. Default 8.
     #[serde(default = "default_layers")]
     pub layers: usize,
@@ -560,6 +564,7 @@ impl Default for Record {
             plots: true,
             packing: false,
             packing_phases: false,
+            vtk: false,
             layers: default_layers(),
             rings: default_rings(),
             checkpoint_every: default_checkpoint(),

@@ -80,6 +80,16 @@ pub fn add_recorders(sim: &mut Simulation, out_dir: &Path) -> Result<(), Error> 
         let csv = CsvRecorder::create(&path).map_err(|e| cannot(&path, e))?;
         sim.add_plugins(RecorderPlugin::new(csv));
     }
+    if p.record.vtk {
+        #[cfg(feature = "vtk")]
+        {
+            let sink = crate::record::vtk::VtkSink::create(out_dir, &p.name)
+                .map_err(|e| cannot(&out_dir.join(format!("{}.pvd", p.name)), e))?;
+            sim.add_plugins(RecorderPlugin::new(sink));
+        }
+        #[cfg(not(feature = "vtk"))]
+        eprintln!("note: this build has no ParaView recorder (feature `vtk`); skipping NAME.pvd");
+    }
     if p.record.packing {
         sim.add_plugins(crate::record::packing::PackingPlugin {
             dir: out_dir.to_path_buf(),

@@ -257,3 +257,44 @@ fn the_mcap_schema_its_messages_and_the_csv_columns_list_the_same_quantities() {
         );
     }
 }
+
+#[test]
+#[cfg(feature = "vtk")]
+fn the_paraview_series_has_a_file_for_each_particle_snapshot() {
+    let out = common::run_into(
+        "rec-vtk",
+        "small_die.ron",
+        &[
+            "record.mcap=true",
+            "record.vtk=true",
+            "record.particles_every=10.0",
+        ],
+    );
+    let pvd = std::fs::read_to_string(out.join("small_die.pvd")).unwrap();
+    let files: Vec<&str> = pvd
+        .lines()
+        .filter_map(|l| l.split("file=\"").nth(1))
+        .map(|f| f.trim_end_matches("\"/>"))
+        .collect();
+    let snapshots = messages(&out.join("small_die.mcap"))
+        .iter()
+        .filter(|m| m.0 == "/particles")
+        .count();
+    assert!(snapshots > 2, "{snapshots} snapshots");
+    assert_eq!(files.len(), snapshots);
+    for f in files {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(text.contains("NumberOfPoints=\"300\""), "{f}");
+        for a in [
+            "radius",
+            "velocity",
+            "angular_velocity",
+            "stress",
+            "mean_stress",
+            "material",
+            "contacts",
+        ] {
+            assert!(text.contains(&format!("Name=\"{a}\"")), "{f} lacks {a}");
+        }
+    }
+}

@@ -31,6 +31,8 @@ pub mod mcap;
 pub mod packing;
 #[cfg(feature = "rerun")]
 pub mod rerun;
+#[cfg(feature = "vtk")]
+pub mod vtk;
 
 use crate::components::{ParticleIndex, ParticleStress, Position, Radius};
 use crate::math::Vec3;
@@ -127,6 +129,16 @@ pub struct ParticleSnapshot<'a> {
     pub radii: &'a [f64],
     /// Mean stress tr(σ_p)/3 of each particle, Pa.
     pub mean_stress: &'a [f64],
+    /// Velocities, m/s.
+    pub velocities: &'a [Vec3],
+    /// Angular velocities, rad/s.
+    pub angular_velocities: &'a [Vec3],
+    /// Particle stress tensors σ_p (eq. 23), Pa.
+    pub stress: &'a [crate::math::Mat3],
+    /// Material ids.
+    pub material: &'a [u16],
+    /// Particle–particle contacts (touching or bonded) of each particle.
+    pub contacts: &'a [u32],
 }
 
 /// The particle snapshot of the current tick, by particle index (gathered from the components
@@ -143,6 +155,16 @@ pub struct Snapshot {
     pub radii: Vec<f64>,
     /// Mean stress tr(σ_p)/3, Pa.
     pub mean_stress: Vec<f64>,
+    /// Velocities, m/s.
+    pub velocities: Vec<Vec3>,
+    /// Angular velocities, rad/s.
+    pub angular_velocities: Vec<Vec3>,
+    /// Particle stress tensors, Pa.
+    pub stress: Vec<crate::math::Mat3>,
+    /// Material ids.
+    pub material: Vec<u16>,
+    /// Particle–particle contacts of each particle.
+    pub contacts: Vec<u32>,
 }
 
 impl Snapshot {
@@ -154,6 +176,11 @@ impl Snapshot {
             positions: &self.positions,
             radii: &self.radii,
             mean_stress: &self.mean_stress,
+            velocities: &self.velocities,
+            angular_velocities: &self.angular_velocities,
+            stress: &self.stress,
+            material: &self.material,
+            contacts: &self.contacts,
         }
     }
 }
@@ -275,6 +302,13 @@ pub fn gather_snapshot(
     mut snap: ResMut<Snapshot>,
     sample: Res<Sample>,
     q: Query<(&ParticleIndex, &Position, &Radius, &ParticleStress)>,
+    motion: Query<(
+        &ParticleIndex,
+        &crate::components::Velocity,
+        &crate::components::AngularVelocity,
+        &crate::components::MaterialId,
+    )>,
+    contacts: Query<&crate::contact::entities::Contact>,
 ) {
     let n = q.iter().len();
     let s = &mut *snap;
@@ -283,10 +317,31 @@ pub fn gather_snapshot(
     s.positions.resize(n, Vec3::zeros());
     s.radii.resize(n, 0.0);
     s.mean_stress.resize(n, 0.0);
+    s.stress.resize(n, crate::math::Mat3::zeros());
     for (i, x, r, p) in &q {
         let i = i.0 as usize;
         s.positions[i] = x.0;
         s.radii[i] = r.0;
         s.mean_stress[i] = p.0.trace() / 3.0;
+        s.stress[i] = p.0;
+    }
+    s.velocities.resize(n, Vec3::zeros());
+    s.angular_velocities.resize(n, Vec3::zeros());
+    s.material.resize(n, 0);
+    for (i, v, w, m) in &motion {
+        let i = i.0 as usize;
+        s.velocities[i] = v.0;
+        s.angular_velocities[i] = w.0;
+        s.material[i] = m.0;
+    }
+    // the contacts the mirror made at this tick
+    s.contacts.clear();
+    s.contacts.resize(n, 0);
+    for c in &contacts {
+        for &i in &c.indices {
+            if let Some(k) = s.contacts.get_mut(i as usize) {
+                *k += 1;
+            }
+        }
     }
 }

@@ -580,6 +580,35 @@ fn energy_ratio(energies: &[(f64, f64)]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The command that continues the run of `loaded` from the checkpoint at `checkpoint`: the same
+/// file, the same `--set` overrides, the output directory the checkpoint is in.
+pub fn continue_command(
+    loaded: &crate::config::LoadedPipeline,
+    checkpoint: &std::path::Path,
+) -> String {
+    let quote = |s: &str| {
+        if !s.is_empty()
+            && s.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c))
+        {
+            s.to_string()
+        } else {
+            format!("'{}'", s.replace('\'', "'\\''"))
+        }
+    };
+    let mut cmd = format!(
+        "sinterdem run {}",
+        quote(&loaded.path.display().to_string())
+    );
+    if let Some(dir) = checkpoint.parent().filter(|d| !d.as_os_str().is_empty()) {
+        cmd += &format!(" --out {}", quote(&dir.display().to_string()));
+    }
+    for o in &loaded.overrides {
+        cmd += &format!(" --set {}", quote(o));
+    }
+    cmd + &format!(" --resume {}", quote(&checkpoint.display().to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -661,33 +690,4 @@ mod tests {
         // the filling takes no samples on the cadence
         assert!(cadence_warnings(&plan(ProcessPhase::Filling), 1e-4, 1e-4, true).is_empty());
     }
-}
-
-/// The command that continues the run of `loaded` from the checkpoint at `checkpoint`: the same
-/// file, the same `--set` overrides, the output directory the checkpoint is in.
-pub fn continue_command(
-    loaded: &crate::config::LoadedPipeline,
-    checkpoint: &std::path::Path,
-) -> String {
-    let quote = |s: &str| {
-        if !s.is_empty()
-            && s.chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c))
-        {
-            s.to_string()
-        } else {
-            format!("'{}'", s.replace('\'', "'\\''"))
-        }
-    };
-    let mut cmd = format!(
-        "sinterdem run {}",
-        quote(&loaded.path.display().to_string())
-    );
-    if let Some(dir) = checkpoint.parent().filter(|d| !d.as_os_str().is_empty()) {
-        cmd += &format!(" --out {}", quote(&dir.display().to_string()));
-    }
-    for o in &loaded.overrides {
-        cmd += &format!(" --set {}", quote(o));
-    }
-    cmd + &format!(" --resume {}", quote(&checkpoint.display().to_string()))
 }
