@@ -328,6 +328,21 @@ pub fn specimen_extent(bodies: &SolverBodies, axis: (f64, f64)) -> (f64, f64) {
     (hi - lo, 2.0 * reach)
 }
 
+/// The particles' lowest and highest points, `min(z − r)` and `max(z + r)`, m (zeros without
+/// particles).
+pub fn z_extent(bodies: &SolverBodies) -> (f64, f64) {
+    if bodies.x.is_empty() {
+        return (0.0, 0.0);
+    }
+    bodies
+        .x
+        .iter()
+        .zip(&bodies.r)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (x, &r)| {
+            (lo.min(x.z - r), hi.max(x.z + r))
+        })
+}
+
 /// The vertical through the particles' centroid, (x, y), m.
 pub fn centroid_axis(bodies: &SolverBodies) -> (f64, f64) {
     let n = bodies.x.len().max(1) as f64;

@@ -925,6 +925,9 @@ fn advance_clock(mut process: ResMut<Process>, params: Res<StepParams>) {
     process.step += 1;
 }
 
+/// The start of the warning that the powder left the bottom punch in a pressed phase.
+const LIFTED: &str = "the powder left the bottom punch";
+
 /// Measure the state into the [`Sample`] resource and the particles' [`ParticleStress`].
 // a system takes what it reads as parameters (bevy's idiom): one per resource
 #[allow(clippy::too_many_arguments)]
@@ -939,7 +942,10 @@ fn measure(
     params: Res<StepParams>,
     mut sample: ResMut<Sample>,
     mut q: Query<(&ParticleIndex, &mut ParticleStress)>,
-    expansion: Res<crate::thermal::ThermalExpansion>,
+    (expansion, mut clock): (
+        Res<crate::thermal::ThermalExpansion>,
+        Option<ResMut<crate::phases::PhaseClock>>,
+    ),
 ) {
     let law = KelvinVoigt::new(&LawContext {
         material: &material.0,
@@ -964,12 +970,45 @@ fn measure(
         _ => crate::measure::centroid_axis(&bodies),
     };
     let (specimen_height, specimen_diameter) = crate::measure::specimen_extent(&bodies, axis);
+    // in a die, the powder between the punches — or, where it has left one of them by more than a
+    // tenth of the smallest radius (a pair kicked off the bottom punch by a compressed neck),
+    // between its own lowest and highest points: a floating specimen does not fill the die
+    let die_span = match &*walls {
+        Walls::Die(d) => {
+            let (lo, hi) = crate::measure::z_extent(&bodies);
+            let gap = 0.1 * info.radii.0;
+            let bottom = if lo > gap { lo } else { 0.0 };
+            let top = if d.geometry.top - hi > gap {
+                hi
+            } else {
+                d.geometry.top
+            };
+            Some((d.area() * (top - bottom), lo > gap))
+        }
+        _ => None,
+    };
+    if let (Some((_, true)), Some(clock)) = (die_span, clock.as_mut())
+        && process.pressure > 0.0
+        && !clock.warnings.iter().any(|w| w.starts_with(LIFTED))
+    {
+        clock.warnings.push(format!(
+            "{LIFTED} at t = {:.3} s (the overlaps of the start are compressed springs that \
+             push the powder apart): the density and stresses are taken over the particles' own \
+             extent",
+            process.time
+        ));
+    }
     // without a die or a box, the volume of the particles' extent: the cylinder that holds them
-    let volume = walls.volume().unwrap_or_else(|| {
-        let v =
-            std::f64::consts::PI / 4.0 * specimen_diameter * specimen_diameter * specimen_height;
-        if v > 0.0 { v } else { info.solid_volume }
-    });
+    let volume = die_span
+        .map(|(v, _)| v)
+        .or_else(|| walls.volume())
+        .unwrap_or_else(|| {
+            let v = std::f64::consts::PI / 4.0
+                * specimen_diameter
+                * specimen_diameter
+                * specimen_height;
+            if v > 0.0 { v } else { info.solid_volume }
+        });
     for (idx, mut ps) in &mut q {
         ps.0 = res.particle[idx.0 as usize];
     }

@@ -218,3 +218,43 @@ fn auto_mass_scaling_gives_each_phase_the_same_period_fraction_of_its_duration()
         hold.punch_stress
     );
 }
+
+/// Reported: two sintering spheres stacked in a narrow die, overlapping by 50 nm, the pressure
+/// ramped from 0: the compressed new neck kicked the pair off the bottom punch, the punch rose
+/// with it, and the CSV's density — taken from the punch height as if the powder sat on the
+/// bottom punch — fell as the pair floated, though the pair itself did not change.
+#[test]
+fn a_pair_kicked_off_the_bottom_punch_keeps_its_density_instead_of_reading_the_punch_height() {
+    let loaded = common::test_pipeline("lifted_pair.ron", &[]);
+    let opts = sinterdem::run::RunOptions {
+        out_dir: common::Scratch::new("lifted").to_path_buf(),
+        quiet: true,
+        ..Default::default()
+    };
+    let s = sinterdem::run::run_pipeline(&loaded, &opts, &mut ()).unwrap();
+    let first = s.samples.first().unwrap();
+    let last = s.samples.last().unwrap();
+    assert_eq!(
+        last.bottom_punch_stress, 0.0,
+        "the pair left the bottom punch"
+    );
+    assert!(
+        last.height > last.specimen_height + 1e-6,
+        "the punch at {:e} m above a {:e} m specimen",
+        last.height,
+        last.specimen_height
+    );
+    // the density of the pair itself: it sinters, so it may only grow, and only a little
+    assert!(
+        last.relative_density >= first.relative_density
+            && last.relative_density < 1.02 * first.relative_density,
+        "density {} → {}",
+        first.relative_density,
+        last.relative_density
+    );
+    let warned = s.phases[0]
+        .warnings
+        .iter()
+        .any(|w| w.contains("left the bottom punch"));
+    assert!(warned, "no warning in {:?}", s.phases[0].warnings);
+}
