@@ -970,20 +970,17 @@ fn measure(
         _ => crate::measure::centroid_axis(&bodies),
     };
     let (specimen_height, specimen_diameter) = crate::measure::specimen_extent(&bodies, axis);
-    // in a die, the powder between the punches — or, where it has left one of them by more than a
-    // tenth of the smallest radius (a pair kicked off the bottom punch by a compressed neck),
-    // between its own lowest and highest points: a floating specimen does not fill the die
+    // in a die, the powder between the punches — or, in a pressed phase where it has left the
+    // bottom punch by more than a tenth of the smallest radius (a pair kicked off it by a
+    // compressed neck), between its own lowest point and the top punch: a floating specimen does
+    // not fill the die below it (a fill's volume is the container's)
+    let pressed = process.phase.as_ref().is_some_and(|p| p.name.is_timed());
     let die_span = match &*walls {
-        Walls::Die(d) => {
-            let (lo, hi) = crate::measure::z_extent(&bodies);
-            let gap = 0.1 * info.radii.0;
-            let bottom = if lo > gap { lo } else { 0.0 };
-            let top = if d.geometry.top - hi > gap {
-                hi
-            } else {
-                d.geometry.top
-            };
-            Some((d.area() * (top - bottom), lo > gap))
+        Walls::Die(d) if pressed => {
+            let (lo, _) = crate::measure::z_extent(&bodies);
+            let lifted = lo > 0.1 * info.radii.0;
+            let bottom = if lifted { lo } else { 0.0 };
+            Some((d.area() * (d.geometry.top - bottom), lifted))
         }
         _ => None,
     };
