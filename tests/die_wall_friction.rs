@@ -3,7 +3,7 @@
 //! specimen, and the measured ratio follows `exp(−4 μ_w K H / D)` with the measured
 //! `K = σ_rr / σ_zz` of the specimen. Janssen assumes the wall friction fully mobilised over the
 //! whole wall; the particles, which also roll, mobilise part of it: the measured log-ratio is
-//! 60–85 % of Janssen's on the 300-particle die (docs/validation.md, Die-wall friction).
+//! 67–85 % of Janssen's on the 300-particle die (docs/validation.md, Die-wall friction).
 
 mod common;
 

@@ -203,7 +203,8 @@ fn an_oblique_collision_with_friction_conserves_the_angular_momentum() {
     );
 }
 
-/// Positions, velocities, spins and forces, as bits, of the 10 000-sphere benchmark packing
+/// Positions, velocities, spins, forces, torques and the specimen stress, as bits, of the
+/// 10 000-sphere benchmark packing
 /// with friction μ = 0.3 and rolling resistance after `steps` steps on `threads` workers.
 fn frictional_packing(threads: usize, steps: usize) -> Vec<u64> {
     let overrides = [
@@ -222,7 +223,9 @@ fn frictional_packing(threads: usize, steps: usize) -> Vec<u64> {
         for _ in 0..steps {
             sim.step(StepMode::Advance);
         }
-        sim.step(StepMode::Evaluate);
+        // the stresses too: an evaluation reads every pair's whole force
+        let stress = sim.evaluate().stress;
+        assert!(stress.norm() > 0.0, "the packing carries a stress");
         let b = bodies(&sim);
         assert!(b.w.iter().any(|w| w.norm() > 0.0), "the particles spin");
         b.x.iter()
@@ -231,6 +234,7 @@ fn frictional_packing(threads: usize, steps: usize) -> Vec<u64> {
             .chain(&b.f)
             .chain(&b.t)
             .flat_map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+            .chain(stress.iter().map(|s| s.to_bits()))
             .collect()
     })
 }

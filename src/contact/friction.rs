@@ -64,14 +64,6 @@ pub struct TangentialForce {
     pub rolling_torque: Vec3,
 }
 
-impl TangentialForce {
-    /// No tangential force.
-    pub const NONE: TangentialForce = TangentialForce {
-        force: Vec3::new(0.0, 0.0, 0.0),
-        rolling_torque: Vec3::new(0.0, 0.0, 0.0),
-    };
-}
-
 impl Friction {
     /// The particle–particle friction of `material`.
     pub fn between_particles(material: &crate::config::Material) -> Self {

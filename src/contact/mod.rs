@@ -16,7 +16,8 @@
 //! | `sintering` | [`sintering`] | driving force ∥ Maxwell element, neck growth (eq. 11–18) |
 //! | `hertz_mindlin` | [`hertz_mindlin`] | Hertz normal force, Mindlin tangential stiffness, Tsuji dashpots |
 //!
-//! In a step with tangential forces (`friction` or `rolling_friction` above zero) every law
+//! In a step with tangential forces (`friction`, `rolling_friction` or `neck_viscosity` above
+//! zero, or particles that expand with the temperature) every law
 //! also gives a tangential part through [`ContactLaw::contact_force`]: by default the
 //! Cundall–Strack spring of [`friction`] on the law's normal force, with the law's own
 //! tangential spring where it has one ([`ContactLaw::tangential_spring`]).

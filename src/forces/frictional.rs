@@ -9,9 +9,12 @@
 //!
 //! On one thread a single pass over the pairs adds each pair's force and torques to its two
 //! particles at once: in pair order, which gives every particle the same terms in the same
-//! order. So the result is bitwise the same for any number of threads. The frictionless steps keep the normal-force loop of [`super::pair_forces`]
-//! (bitwise and in speed what it was): this pass runs only when a material's friction or
-//! rolling resistance is above zero.
+//! order. So the result is bitwise the same for any number of threads. An evaluating pass keeps
+//! every pair's [`PairOut`] on either path, for the stresses.
+//!
+//! The frictionless steps keep the normal-force loop of [`super::pair_forces`] (bitwise and in
+//! speed what it was): this pass runs only when a material's particle friction, rolling
+//! resistance or neck viscosity is above zero, or its particles expand with the temperature.
 
 use super::{PairStep, PairTally, SolverBodies};
 use crate::contact::friction::{ContactKinematics, Friction};
@@ -111,12 +114,12 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
     if contacts.row_start.len() != n + 1 || contacts.row_start[n] as usize != np {
         contacts.index_rows(n);
     }
-    if !contacts.columns.built {
+    // the columns serve the parallel sums only
+    if step.threads > 1 && !contacts.columns.built {
         contacts.columns.build(&contacts.pairs, n);
     }
     // the integration adds nothing the normal-force loop left
     contacts.blocks.pending = false;
-    let parallel = step.threads > 1;
     let sqrt_s = step.mass_scaling.sqrt();
     let ContactList {
         pairs,
@@ -130,6 +133,38 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         ..
     } = contacts;
     let (pairs, root_m) = (&pairs[..], &sqrt_reduced_mass[..]);
+    if step.threads <= 1 {
+        // one pass in pair order: every particle's sum has the terms of its column (pairs
+        // (k, i) in order of k) and then of its row, as the parallel sums below
+        f.fill(Vec3::zeros());
+        t.fill(Vec3::zeros());
+        let mut tally = PairTally::default();
+        for p in 0..pairs.len() {
+            let o = pair_contact::<L, S, COMMIT>(
+                law,
+                space,
+                friction,
+                bodies,
+                pairs[p],
+                root_m[p] * sqrt_s,
+                step,
+                &mut state[p],
+                &mut tangential[p],
+                &mut force[p],
+                &mut tally,
+            );
+            let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+            f[i] -= o.force;
+            f[j] += o.force;
+            t[i] += o.torque_i;
+            t[j] += o.torque_j;
+            if !COMMIT {
+                // the stresses of an evaluation read the pairs' whole forces
+                pair_out[p] = o;
+            }
+        }
+        return tally;
+    }
     let pass = |k: usize,
                 out: &mut [PairOut],
                 state: &mut [ContactState],
@@ -156,54 +191,15 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         }
         tally
     };
-    if !parallel {
-        // one pass in pair order: every particle's sum has the terms of its column (pairs
-        // (k, i) in order of k) and then of its row, as the parallel sums below
-        f.fill(Vec3::zeros());
-        t.fill(Vec3::zeros());
-        let mut tally = PairTally::default();
-        for p in 0..pairs.len() {
-            let o = pair_contact::<L, S, COMMIT>(
-                law,
-                space,
-                friction,
-                bodies,
-                pairs[p],
-                root_m[p] * sqrt_s,
-                step,
-                &mut state[p],
-                &mut tangential[p],
-                &mut force[p],
-                &mut tally,
-            );
-            let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
-            f[i] -= o.force;
-            f[j] += o.force;
-            t[i] += o.torque_i;
-            t[j] += o.torque_j;
-        }
-        return tally;
-    }
-    let tally = if parallel {
-        use rayon::prelude::*;
-        pair_out
-            .par_chunks_mut(CHUNK)
-            .zip(state.par_chunks_mut(CHUNK))
-            .zip(tangential.par_chunks_mut(CHUNK))
-            .zip(force.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(k, (((o, s), sp), fo))| pass(k, o, s, sp, fo))
-            .reduce(PairTally::default, PairTally::merge)
-    } else {
-        pair_out
-            .chunks_mut(CHUNK)
-            .zip(state.chunks_mut(CHUNK))
-            .zip(tangential.chunks_mut(CHUNK))
-            .zip(force.chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(k, (((o, s), sp), fo))| pass(k, o, s, sp, fo))
-            .fold(PairTally::default(), PairTally::merge)
-    };
+    use rayon::prelude::*;
+    let tally = pair_out
+        .par_chunks_mut(CHUNK)
+        .zip(state.par_chunks_mut(CHUNK))
+        .zip(tangential.par_chunks_mut(CHUNK))
+        .zip(force.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(k, (((o, s), sp), fo))| pass(k, o, s, sp, fo))
+        .reduce(PairTally::default, PairTally::merge);
     let (out, rows, columns) = (&pair_out[..], &row_start[..], &*columns);
     let sum = |k: usize, f: &mut [Vec3], t: &mut [Vec3]| {
         for q in 0..f.len() {
@@ -222,18 +218,10 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
             t[q] = ti;
         }
     };
-    if parallel {
-        use rayon::prelude::*;
-        f.par_chunks_mut(CHUNK)
-            .zip(t.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(k, (f, t))| sum(k, f, t));
-    } else {
-        f.chunks_mut(CHUNK)
-            .zip(t.chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(k, (f, t))| sum(k, f, t));
-    }
+    f.par_chunks_mut(CHUNK)
+        .zip(t.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(k, (f, t))| sum(k, f, t));
     tally
 }
 

@@ -27,6 +27,9 @@ pub struct WallSprings {
     /// from the centre to the contact point, the whole force on the particle, the overlap.
     #[serde(skip)]
     pub evaluated: Vec<WallContact>,
+    /// The springs being made by a committing pass (scratch, swapped with `springs`).
+    #[serde(skip)]
+    next: Vec<(u32, u8, Vec3)>,
 }
 
 /// One wall contact of an evaluating pass (see [`WallSprings::evaluated`]).
@@ -119,7 +122,8 @@ pub fn frictional_wall_forces(
     let old = std::mem::take(&mut springs.springs);
     let mut evaluated = std::mem::take(&mut springs.evaluated);
     evaluated.clear();
-    let mut next = Vec::with_capacity(old.len() + 8);
+    let mut next = std::mem::take(&mut springs.next);
+    next.clear();
     let mut cursor = 0;
     let top_velocity = match walls {
         WallSet::Die(d) => d.top_velocity,
@@ -203,7 +207,11 @@ pub fn frictional_wall_forces(
             floor_contacts_of(step.law, bodies, indices, step.mass_scaling, &mut contact)
         }
     }
-    springs.springs = if step.commit { next } else { old };
+    (springs.springs, springs.next) = if step.commit {
+        (next, old)
+    } else {
+        (old, next)
+    };
     springs.evaluated = evaluated;
     WallTally {
         top_force: top,
