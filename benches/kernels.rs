@@ -15,7 +15,8 @@ fn material() -> Material {
     sinterdem::config::default_pipeline(&[])
         .expect("the embedded pipeline parses")
         .pipeline
-        .material
+        .materials()[0]
+        .clone()
 }
 
 fn geometries() -> Vec<PairGeometry> {
@@ -213,7 +214,7 @@ fn skipped_work(c: &mut Criterion) {
                     &list,
                     sinterdem::measure::WallContacts::None,
                     1.0,
-                    1e4,
+                    sinterdem::measure::Stiffness::Uniform(1e4),
                 );
                 black_box(sinterdem::measure::fields(
                     sinterdem::measure::FieldGeometry::Box { size: l },

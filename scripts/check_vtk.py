@@ -24,19 +24,19 @@ def fail(msg):
 
 
 def clouds(path):
-    """The MCAP's /particles messages as (width, rows of x, y, z, radius, mean_stress)."""
+    """The MCAP's /particles messages as (width, rows of x, y, z, radius, mean_stress, material)."""
     out = []
     with open(path, "rb") as f:
         for _schema, channel, message in make_reader(f).iter_messages(topics=["/particles"]):
             d = message.data
             width = struct.unpack_from("<I", d, 32)[0]
-            # the point data (20 bytes a point, 5 float32) ends the message but for is_dense
-            # (one byte), after its CDR sequence length
-            at = len(d) - 1 - 20 * width
-            if struct.unpack_from("<I", d, at - 4)[0] != 20 * width:
+            # the point data (24 bytes a point: 5 float32 and the uint32 material id) ends the
+            # message but for is_dense (one byte), after its CDR sequence length
+            at = len(d) - 1 - 24 * width
+            if struct.unpack_from("<I", d, at - 4)[0] != 24 * width:
                 fail("cannot find the point data of a /particles message")
-            blob = d[at: at + 20 * width]
-            rows = [struct.unpack_from("<5f", blob, 20 * k) for k in range(width)]
+            blob = d[at: at + 24 * width]
+            rows = [struct.unpack_from("<5fI", blob, 24 * k) for k in range(width)]
             out.append((width, rows))
     return out
 
@@ -64,7 +64,10 @@ def main():
             fail(f"{f}: the stress has {pd.GetArray('stress').GetNumberOfComponents()} components")
         radius = vtk_to_numpy(pd.GetArray("radius"))
         mean = vtk_to_numpy(pd.GetArray("mean_stress"))
+        material = vtk_to_numpy(pd.GetArray("material"))
         for k, row in enumerate(rows):
+            if material[k] != row[5]:
+                fail(f"{f}: particle {k} material {material[k]} against the MCAP's {row[5]}")
             if abs(radius[k] - row[3]) > 1e-6 * abs(row[3]):
                 fail(f"{f}: particle {k} radius {radius[k]} against the MCAP's {row[3]}")
             if abs(mean[k] - row[4]) > 1e-6 * max(abs(row[4]), 1.0):

@@ -52,7 +52,7 @@ pub struct Radius(pub f64);
 #[component(summary_tick)]
 pub struct Mass(pub f64);
 
-/// Index of the particle's material in the pipeline (one material per pipeline today).
+/// Index of the particle's material in the pipeline's materials (0 with a single `material`).
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct MaterialId(pub u16);
 

@@ -32,8 +32,18 @@ pub struct Pipeline {
     /// Pressure on the top punch before the first phase, Pa. Default 0.
     #[serde(default)]
     pub initial_pressure: f64,
-    /// The powder's material.
-    pub material: Material,
+    /// The powder's material (`material: (...)`), or none when `materials` lists several.
+    #[serde(
+        default,
+        deserialize_with = "present",
+        serialize_with = "inner",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub material: Option<Material>,
+    /// The materials of a mixed powder (`materials: [(...), (...)]`), instead of `material`: a
+    /// particle's material id is its material's index here. Default: empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub materials: Vec<Material>,
     /// The particles: generated or given.
     pub powder: Powder,
     /// What holds the particles.
@@ -49,6 +59,56 @@ pub struct Pipeline {
 
 fn default_seed() -> u64 {
     1
+}
+
+/// A field written as its value (`material: (...)`, not `Some(...)`) that may be absent.
+fn present<'de, D: serde::Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Option<T>, D::Error> {
+    T::deserialize(d).map(Some)
+}
+
+/// The value of a present field (see [`present`]).
+fn inner<S: serde::Serializer, T: Serialize>(v: &Option<T>, s: S) -> Result<S::Ok, S::Error> {
+    match v {
+        Some(v) => v.serialize(s),
+        None => s.serialize_none(),
+    }
+}
+
+impl Pipeline {
+    /// The pipeline's materials: its `material`, or its `materials` (a particle's material id
+    /// indexes this slice). Validation makes sure there is at least one.
+    pub fn materials(&self) -> &[Material] {
+        match &self.material {
+            Some(m) => std::slice::from_ref(m),
+            None => &self.materials,
+        }
+    }
+
+    /// The materials as people read them: `NAME (k_n = … N/m, ζ = …)`, comma-separated.
+    pub fn materials_summary(&self) -> String {
+        let one = |m: &Material| {
+            format!(
+                "{} (k_n = {:.3e} N/m, ζ = {})",
+                m.name, m.contact_stiffness, m.damping_ratio
+            )
+        };
+        self.materials()
+            .iter()
+            .map(one)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// The field path of material `k` in the pipeline file (`material` or `materials.k`).
+    pub fn material_field(&self, k: usize) -> String {
+        if self.material.is_some() {
+            "material".into()
+        } else {
+            format!("materials.{k}")
+        }
+    }
 }
 fn default_temperature() -> f64 {
     293.15
@@ -212,8 +272,29 @@ pub enum Powder {
     /// `#` comments); a relative path is relative to the pipeline file.
     File(PathBuf),
     /// Particles given inline: `(x, y, z, r)`, `(x, y, z, r, vx, vy, vz)` or
-    /// `(x, y, z, r, vx, vy, vz, wx, wy, wz)`, SI (angular velocity in rad/s).
+    /// `(x, y, z, r, vx, vy, vz, wx, wy, wz)`, SI (angular velocity in rad/s); all of the first
+    /// material.
     Particles(Vec<ParticleRow>),
+    /// A mixed powder: `count` particles of several components, placed as a random loose cloud
+    /// like `Powder`.
+    Mixture {
+        /// Number of particles, ≥ 1.
+        count: usize,
+        /// The components; their volume fractions are normalised.
+        components: Vec<MixtureComponent>,
+    },
+}
+
+/// One component of a [`Powder::Mixture`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MixtureComponent {
+    /// The name of its material (one of the pipeline's `materials`).
+    pub material: String,
+    /// Radius distribution, m.
+    pub radius: RadiusDistribution,
+    /// Share of the powder's solid volume, > 0.
+    pub volume_fraction: f64,
 }
 
 /// One explicit particle: position, radius, optional velocity (SI).
@@ -767,91 +848,116 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     }
     positive("initial_temperature", p.initial_temperature)?;
     non_negative("initial_pressure", p.initial_pressure)?;
-    let m = &p.material;
-    positive("material.density", m.density)?;
-    positive("material.contact_stiffness", m.contact_stiffness)?;
-    non_negative("material.damping_ratio", m.damping_ratio)?;
-    if m.damping_ratio >= 1.0 {
+    if p.material.is_some() == !p.materials.is_empty() {
         return Err(err(
-            "material.damping_ratio",
-            format!(
-                "must be below 1 (critical damping), got {}",
-                m.damping_ratio
-            ),
+            if p.material.is_some() {
+                "materials"
+            } else {
+                "material"
+            },
+            "give either `material: (...)` or `materials: [(...), ...]`, one of the two".into(),
         ));
     }
-    non_negative("material.surface_energy", m.surface_energy)?;
-    positive("material.dihedral_angle", m.dihedral_angle)?;
-    if m.dihedral_angle > 180.0 {
-        return Err(err(
-            "material.dihedral_angle",
-            format!("must be in (0, 180] degrees, got {}", m.dihedral_angle),
-        ));
+    if p.materials().len() > usize::from(u16::MAX) {
+        return Err(err("materials", format!("at most {} materials", u16::MAX)));
     }
-    positive("material.atomic_volume", m.atomic_volume)?;
-    match m.boundary_diffusion {
-        Diffusion::Constant(v) => non_negative("material.boundary_diffusion", v)?,
-        Diffusion::Arrhenius {
-            value,
-            at,
-            activation_energy,
-        } => {
-            non_negative("material.boundary_diffusion.value", value)?;
-            positive("material.boundary_diffusion.at", at)?;
-            non_negative(
-                "material.boundary_diffusion.activation_energy",
-                activation_energy,
-            )?;
+    for (k, m) in p.materials().iter().enumerate() {
+        let pre = p.material_field(k);
+        if p.materials()[..k].iter().any(|o| o.name == m.name) {
+            return Err(err(
+                &format!("{pre}.name"),
+                format!("two materials are named {:?}", m.name),
+            ));
         }
-    }
-    positive("material.sintering_onset", m.sintering_onset)?;
-    positive("material.min_neck_radius", m.min_neck_radius)?;
-    if m.min_neck_radius >= 1.0 {
-        return Err(err(
-            "material.min_neck_radius",
-            format!(
-                "is a fraction of R* and must be below 1, got {}",
-                m.min_neck_radius
-            ),
-        ));
-    }
-    non_negative("material.friction", m.friction)?;
-    non_negative("material.wall_friction", m.wall_friction)?;
-    non_negative("material.rolling_friction", m.rolling_friction)?;
-    non_negative("material.neck_viscosity", m.neck_viscosity)?;
-    if !(m.plasticity.is_finite() && (0.0..1.0).contains(&m.plasticity)) {
-        return Err(err(
-            "material.plasticity",
-            format!("must be in [0, 1), got {}", m.plasticity),
-        ));
-    }
-    if !m.thermal_expansion.is_finite() || m.thermal_expansion.abs() >= 1e-3 {
-        return Err(err(
-            "material.thermal_expansion",
-            format!(
-                "must be a finite coefficient below 1e-3 1/K in size, got {}",
-                m.thermal_expansion
-            ),
-        ));
-    }
-    positive("material.tangential_stiffness", m.tangential_stiffness)?;
-    if let Some(e) = m.youngs_modulus {
-        positive("material.youngs_modulus", e)?;
-    }
-    if m.hertzian_sintering && (m.youngs_modulus.is_none() || m.poisson_ratio.is_none()) {
-        return Err(err(
-            "material.hertzian_sintering",
-            "a Hertzian Maxwell spring needs material.youngs_modulus and material.poisson_ratio"
-                .into(),
-        ));
-    }
-    if let Some(nu) = m.poisson_ratio
-        && !(nu.is_finite() && (0.0..0.5).contains(&nu))
-    {
-        return Err(err(
-            "material.poisson_ratio",
-            format!("must be in [0, 0.5), got {nu}"),
-        ));
+        positive(&format!("{pre}.density"), m.density)?;
+        positive(&format!("{pre}.contact_stiffness"), m.contact_stiffness)?;
+        non_negative(&format!("{pre}.damping_ratio"), m.damping_ratio)?;
+        if m.damping_ratio >= 1.0 {
+            return Err(err(
+                &format!("{pre}.damping_ratio"),
+                format!(
+                    "must be below 1 (critical damping), got {}",
+                    m.damping_ratio
+                ),
+            ));
+        }
+        non_negative(&format!("{pre}.surface_energy"), m.surface_energy)?;
+        positive(&format!("{pre}.dihedral_angle"), m.dihedral_angle)?;
+        if m.dihedral_angle > 180.0 {
+            return Err(err(
+                &format!("{pre}.dihedral_angle"),
+                format!("must be in (0, 180] degrees, got {}", m.dihedral_angle),
+            ));
+        }
+        positive(&format!("{pre}.atomic_volume"), m.atomic_volume)?;
+        match m.boundary_diffusion {
+            Diffusion::Constant(v) => non_negative(&format!("{pre}.boundary_diffusion"), v)?,
+            Diffusion::Arrhenius {
+                value,
+                at,
+                activation_energy,
+            } => {
+                non_negative(&format!("{pre}.boundary_diffusion.value"), value)?;
+                positive(&format!("{pre}.boundary_diffusion.at"), at)?;
+                non_negative(
+                    &format!("{pre}.boundary_diffusion.activation_energy"),
+                    activation_energy,
+                )?;
+            }
+        }
+        positive(&format!("{pre}.sintering_onset"), m.sintering_onset)?;
+        positive(&format!("{pre}.min_neck_radius"), m.min_neck_radius)?;
+        if m.min_neck_radius >= 1.0 {
+            return Err(err(
+                &format!("{pre}.min_neck_radius"),
+                format!(
+                    "is a fraction of R* and must be below 1, got {}",
+                    m.min_neck_radius
+                ),
+            ));
+        }
+        non_negative(&format!("{pre}.friction"), m.friction)?;
+        non_negative(&format!("{pre}.wall_friction"), m.wall_friction)?;
+        non_negative(&format!("{pre}.rolling_friction"), m.rolling_friction)?;
+        non_negative(&format!("{pre}.neck_viscosity"), m.neck_viscosity)?;
+        if !(m.plasticity.is_finite() && (0.0..1.0).contains(&m.plasticity)) {
+            return Err(err(
+                &format!("{pre}.plasticity"),
+                format!("must be in [0, 1), got {}", m.plasticity),
+            ));
+        }
+        if !m.thermal_expansion.is_finite() || m.thermal_expansion.abs() >= 1e-3 {
+            return Err(err(
+                &format!("{pre}.thermal_expansion"),
+                format!(
+                    "must be a finite coefficient below 1e-3 1/K in size, got {}",
+                    m.thermal_expansion
+                ),
+            ));
+        }
+        positive(
+            &format!("{pre}.tangential_stiffness"),
+            m.tangential_stiffness,
+        )?;
+        if let Some(e) = m.youngs_modulus {
+            positive(&format!("{pre}.youngs_modulus"), e)?;
+        }
+        if m.hertzian_sintering && (m.youngs_modulus.is_none() || m.poisson_ratio.is_none()) {
+            return Err(err(
+                &format!("{pre}.hertzian_sintering"),
+                format!(
+                    "a Hertzian Maxwell spring needs {pre}.youngs_modulus and {pre}.poisson_ratio"
+                ),
+            ));
+        }
+        if let Some(nu) = m.poisson_ratio
+            && !(nu.is_finite() && (0.0..0.5).contains(&nu))
+        {
+            return Err(err(
+                &format!("{pre}.poisson_ratio"),
+                format!("must be in [0, 0.5), got {nu}"),
+            ));
+        }
     }
     match &p.powder {
         Powder::Powder { count, radius } => {
@@ -898,6 +1004,49 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
             }
         }
         Powder::File(_) => {}
+        Powder::Mixture { count, components } => {
+            if *count == 0 {
+                return Err(err("powder.count", "must be at least 1".into()));
+            }
+            if *count > crate::powder::MAX_PARTICLES {
+                return Err(err(
+                    "powder.count",
+                    format!(
+                        "{count} particles exceed this build's limit of {}",
+                        crate::powder::MAX_PARTICLES
+                    ),
+                ));
+            }
+            if components.is_empty() {
+                return Err(err("powder.components", "lists no component".into()));
+            }
+            for (k, c) in components.iter().enumerate() {
+                if !p.materials().iter().any(|m| m.name == c.material) {
+                    let names: Vec<&str> = p.materials().iter().map(|m| m.name.as_str()).collect();
+                    return Err(err(
+                        &format!("powder.components.{k}.material"),
+                        format!(
+                            "no material is named {:?} (the pipeline has {names:?})",
+                            c.material
+                        ),
+                    ));
+                }
+                positive(
+                    &format!("powder.components.{k}.volume_fraction"),
+                    c.volume_fraction,
+                )?;
+                validate_radius(&c.radius, &|f: &str, m: String| {
+                    err(
+                        &format!(
+                            "powder.components.{k}.{}",
+                            f.trim_start_matches("powder.radius.")
+                                .trim_start_matches("powder.")
+                        ),
+                        m,
+                    )
+                })?;
+            }
+        }
     }
     match &p.container {
         Container::Die {
@@ -1045,13 +1194,21 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
                     ));
                 }
                 if s.contact.as_deref() == Some(crate::contact::LawChoice::HertzMindlin.name()) {
-                    let field = if m.youngs_modulus.is_none() {
-                        Some("material.youngs_modulus")
-                    } else if m.poisson_ratio.is_none() {
-                        Some("material.poisson_ratio")
-                    } else {
-                        None
+                    let lacking = |k: usize, m: &Material| {
+                        let pre = p.material_field(k);
+                        if m.youngs_modulus.is_none() {
+                            Some(format!("{pre}.youngs_modulus"))
+                        } else if m.poisson_ratio.is_none() {
+                            Some(format!("{pre}.poisson_ratio"))
+                        } else {
+                            None
+                        }
                     };
+                    let field = p
+                        .materials()
+                        .iter()
+                        .enumerate()
+                        .find_map(|(k, m)| lacking(k, m));
                     if let Some(field) = field {
                         // named where the law is chosen: the material lacks the field
                         return Err(err(

@@ -30,6 +30,7 @@ pub mod forces;
 pub mod inspect;
 pub mod integrate;
 pub mod interrupt;
+pub mod materials;
 pub mod math;
 pub mod measure;
 pub mod neighbour;

@@ -212,6 +212,48 @@ pub struct StressResult {
     pub contact_count: Vec<u32>,
 }
 
+/// The normal stiffness the elastic energy `½ k (u − u₀)²` takes: one for every contact, or
+/// each pair's materials' ([`crate::materials`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Stiffness<'a> {
+    /// k_n of every contact, N/m.
+    Uniform(f64),
+    /// By the particles' material ids.
+    ByMaterial {
+        /// The run's materials.
+        materials: &'a crate::materials::Materials,
+        /// Each particle's material id.
+        material: &'a [u16],
+    },
+}
+
+impl Stiffness<'_> {
+    /// k_n of the pair of particles `i` and `j`, N/m.
+    fn pair(&self, i: usize, j: usize) -> f64 {
+        match self {
+            Stiffness::Uniform(k) => *k,
+            Stiffness::ByMaterial {
+                materials,
+                material,
+            } => {
+                materials
+                    .pair(material[i] as usize, material[j] as usize)
+                    .contact_stiffness
+            }
+        }
+    }
+    /// k_n of particle `i` against a wall, N/m.
+    fn wall(&self, i: usize) -> f64 {
+        match self {
+            Stiffness::Uniform(k) => *k,
+            Stiffness::ByMaterial {
+                materials,
+                material,
+            } => materials.list[material[i] as usize].contact_stiffness,
+        }
+    }
+}
+
 /// Compute per-particle stresses (eq. 23) and both specimen sums (eq. 24, 25) from the pair
 /// forces of the last evaluation and the die wall contacts (which enter through `s^c`).
 ///
@@ -229,7 +271,7 @@ pub fn stresses<S: Space>(
     contacts: &ContactList,
     walls: WallContacts,
     mass_scaling: f64,
-    stiffness: f64,
+    stiffness: Stiffness,
 ) -> StressResult {
     let vectors = (contacts.pair_out.len() == contacts.pairs.len()
         && !contacts.tangential.is_empty())
@@ -266,7 +308,7 @@ pub fn stresses<S: Space>(
         particle[j] += sj * (-fi).transpose();
         branch_sum += d * fi.transpose();
         let e = u - st.rest_overlap;
-        elastic += 0.5 * stiffness * e * e;
+        elastic += 0.5 * stiffness.pair(i, j) * e * e;
     }
     let mut die_force = 0.0;
     let listed = matches!(walls, WallContacts::Listed(_));
@@ -274,7 +316,7 @@ pub fn stresses<S: Space>(
         let c = s * fv.transpose();
         particle[i] += c;
         branch_sum += c;
-        elastic += 0.5 * stiffness * u * u;
+        elastic += 0.5 * stiffness.wall(i) * u * u;
         if wall == crate::forces::WallKind::Die {
             die_force += if listed {
                 // the normal part of a force with a tangential one

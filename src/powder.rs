@@ -34,6 +34,9 @@ pub struct ParticleInit {
     pub velocity: Vec3,
     /// Angular velocity, rad/s.
     pub angular_velocity: Vec3,
+    /// Material id: the index of the particle's material in the pipeline's `materials` (0 with
+    /// a single `material`).
+    pub material: u16,
 }
 
 impl ParticleInit {
@@ -44,6 +47,7 @@ impl ParticleInit {
             radius,
             velocity,
             angular_velocity: Vec3::zeros(),
+            material: 0,
         }
     }
 }
@@ -121,6 +125,47 @@ pub fn sample_radii(dist: &RadiusDistribution, count: usize, rng: &mut ChaCha8Rn
     };
     radii.sort_by(|a, b| b.total_cmp(a));
     radii
+}
+
+/// One component of a mixed powder: its material id, radius distribution and volume fraction.
+#[derive(Debug, Clone, Copy)]
+pub struct MixturePart<'a> {
+    /// Material id.
+    pub material: u16,
+    /// Radius distribution, m.
+    pub radius: &'a RadiusDistribution,
+    /// Share of the solid volume (normalised over the parts).
+    pub volume_fraction: f64,
+}
+
+/// Draw `count` particles of a mixture: each particle joins the part furthest below its share
+/// of the volume drawn so far (the smallest `V_c / f_c`, the first part on a tie) and takes a
+/// radius from that part's distribution, so every part's volume is its fraction of the whole
+/// to within one particle. Returned as `(radius, material)` from the largest radius to the
+/// smallest (the order [`random_loose_cloud`] places them in).
+pub fn sample_mixture(
+    parts: &[MixturePart],
+    count: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<(f64, u16)> {
+    let total: f64 = parts.iter().map(|p| p.volume_fraction).sum();
+    let mut volume = vec![0.0f64; parts.len()];
+    let mut out = Vec::with_capacity(count);
+    for _ in 0..count {
+        let mut pick = 0;
+        let mut behind = f64::INFINITY;
+        for (c, p) in parts.iter().enumerate() {
+            let ratio = volume[c] / (p.volume_fraction / total);
+            if ratio < behind {
+                (pick, behind) = (c, ratio);
+            }
+        }
+        let r = sample_radii(parts[pick].radius, 1, rng)[0];
+        volume[pick] += r * r * r;
+        out.push((r, parts[pick].material));
+    }
+    out.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    out
 }
 
 /// Region in which a loose cloud is placed.
@@ -272,13 +317,15 @@ pub fn from_rows(rows: &[ParticleRow]) -> Vec<ParticleInit> {
                 radius: r,
                 velocity: Vec3::new(vx, vy, vz),
                 angular_velocity: Vec3::new(wx, wy, wz),
+                material: 0,
             },
         })
         .collect()
 }
 
-/// Read a packing CSV: a header naming `x,y,z,r` and optionally `vx,vy,vz` and `wx,wy,wz` (any order),
-/// `#` lines are comments, SI units.
+/// Read a packing CSV: a header naming `x,y,z,r` and optionally `vx,vy,vz`, `wx,wy,wz` and
+/// `material` (the material id, an index into the pipeline's `materials`; any order), `#` lines
+/// are comments, SI units.
 pub fn read_packing_csv(path: &Path) -> Result<Vec<ParticleInit>, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         InputError::new(
@@ -341,8 +388,10 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
                 ),
             ));
         }
-        let mut vals = [0.0f64; 10];
-        let names = ["x", "y", "z", "r", "vx", "vy", "vz", "wx", "wy", "wz"];
+        let mut vals = [0.0f64; 11];
+        let names = [
+            "x", "y", "z", "r", "vx", "vy", "vz", "wx", "wy", "wz", "material",
+        ];
         let mut col_start = 1;
         for (name, cell) in h.iter().zip(&cols) {
             let v: f64 = cell.parse().map_err(|_| {
@@ -368,6 +417,18 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
             }
             col_start += cell.len() + 1;
         }
+        let material = vals[10];
+        if material < 0.0 || material.fract() != 0.0 || material > f64::from(u16::MAX) {
+            let col = h.iter().position(|c| c == "material").unwrap_or(0);
+            let start = 1 + cols[..col].iter().map(|c| c.len() + 1).sum::<usize>();
+            return Err(InputError::new(
+                path,
+                line_no,
+                start,
+                "material",
+                format!("the material id must be a whole number ≥ 0, found {material}"),
+            ));
+        }
         if vals[3] <= 0.0 {
             return Err(InputError::new(
                 path,
@@ -382,6 +443,7 @@ pub fn parse_packing_csv(text: &str, path: &Path) -> Result<Vec<ParticleInit>, I
             radius: vals[3],
             velocity: Vec3::new(vals[4], vals[5], vals[6]),
             angular_velocity: Vec3::new(vals[7], vals[8], vals[9]),
+            material: material as u16,
         });
     }
     if out.is_empty() {

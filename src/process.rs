@@ -105,6 +105,11 @@ impl Process {
         }
     }
 
+    /// The contact law the active phase forces, if any.
+    pub fn forced_law(&self) -> Option<LawChoice> {
+        self.phase.as_ref().and_then(|p| p.forced_law)
+    }
+
     /// Whether pressure-controlled punch motion applies in this step.
     pub fn is_advancing(&self) -> bool {
         self.mode == StepMode::Advance

@@ -35,8 +35,8 @@ pub fn write_report(
     let _ = writeln!(s, "- pipeline file: `{}`", loaded.path.display());
     let _ = writeln!(
         s,
-        "- particles: {particles}, material {} (k_n = {:.3e} N/m, ζ = {})",
-        p.material.name, p.material.contact_stiffness, p.material.damping_ratio
+        "- particles: {particles}, material {}",
+        p.materials_summary()
     );
     let _ = writeln!(s, "- seed: {}\n", p.seed);
     let _ = writeln!(

@@ -223,11 +223,7 @@ pub fn check_report(
         let _ = writeln!(s, "           {}", p.description);
     }
     let _ = writeln!(s, "particles  {n}");
-    let _ = writeln!(
-        s,
-        "material   {} (k_n = {:.3e} N/m, ζ = {})",
-        p.material.name, p.material.contact_stiffness, p.material.damping_ratio
-    );
+    let _ = writeln!(s, "material   {}", p.materials_summary());
     let _ = writeln!(
         s,
         "{:<11} {:>12} {:>12} {:>12} {:>9} {:>10} {:>12}",

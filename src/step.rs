@@ -6,14 +6,16 @@ use crate::contact::friction::Friction;
 use crate::contact::kelvin_voigt::KelvinVoigt;
 use crate::contact::{ContactLaw, LawContext, LawVisitor};
 use crate::container::Walls;
+use crate::forces::frictional::{ByMaterial, PairLaws, Uniform};
 use crate::forces::{
-    NearWalls, PairStep, PairTally, SolverBodies, WallSet, WallStep, WallTally, die_wall_forces,
-    floor_contacts_of, frictional_wall_forces, pair_forces,
+    NearWalls, PairStep, PairTally, SolverBodies, WallMaterials, WallSet, WallStep, WallTally,
+    die_wall_forces, floor_contacts_of, frictional_wall_forces, pair_forces,
 };
+use crate::materials::{MaterialLaws, Materials};
 use crate::math::{Mat3, Vec3, principal_values};
 use crate::measure::{
-    FieldGeometry, Sample, WallContacts, fields, kinetic_energy_at, rotational_energy_at,
-    sphere_volume, stresses,
+    FieldGeometry, Sample, Stiffness, WallContacts, fields, kinetic_energy_at,
+    rotational_energy_at, sphere_volume, stresses,
 };
 use crate::neighbour::{ContactList, FreeSpace, PeriodicSpace, Space, VerletList};
 use crate::params::StepParams;
@@ -163,6 +165,8 @@ pub struct StepTally {
 pub struct SpecimenInfo {
     /// Σ V_p, m³.
     pub solid_volume: f64,
+    /// Σ V_p of the particles of each material id, m³ (at the reference temperature).
+    pub solid_volumes: Vec<f64>,
     /// Mean radius, m.
     pub mean_radius: f64,
     /// Smallest and largest radius, m.
@@ -303,6 +307,7 @@ pub fn gather_bodies(
     edited: Query<ParticleState, EditedParticle>,
     spins: Query<(&ParticleIndex, Ref<AngularVelocity>)>,
     references: Query<(&ParticleIndex, &ReferenceRadius)>,
+    materials: Query<(&ParticleIndex, &MaterialId)>,
 ) {
     let n = count.iter().len();
     let b = &mut *bodies;
@@ -320,6 +325,14 @@ pub fn gather_bodies(
             b.r0.resize(n, 0.0);
             for (i, r0) in &references {
                 b.r0[i.0 as usize] = r0.0;
+            }
+        }
+        // the material ids of a mixed powder (none when all are the first material's)
+        b.material.clear();
+        if materials.iter().any(|(_, m)| m.0 != 0) {
+            b.material.resize(n, 0);
+            for (i, m) in &materials {
+                b.material[i.0 as usize] = m.0;
             }
         }
     }
@@ -475,21 +488,11 @@ impl LawVisitor for PairPass<'_> {
             threads: params.threads,
         };
         if let Some((t, fr)) = tangential {
-            use crate::forces::frictional::frictional_pair_forces as pass;
-            return match (walls, commit) {
-                (Walls::Periodic(p), true) => {
-                    pass::<L, PeriodicSpace, true>(&law, p, &fr, bodies, f, t, contacts, &step)
-                }
-                (Walls::Periodic(p), false) => {
-                    pass::<L, PeriodicSpace, false>(&law, p, &fr, bodies, f, t, contacts, &step)
-                }
-                (_, true) => {
-                    pass::<L, FreeSpace, true>(&law, &FreeSpace, &fr, bodies, f, t, contacts, &step)
-                }
-                (_, false) => pass::<L, FreeSpace, false>(
-                    &law, &FreeSpace, &fr, bodies, f, t, contacts, &step,
-                ),
+            let laws = Uniform {
+                law: &law,
+                friction: &fr,
             };
+            return general_pass(&laws, walls, commit, bodies, f, t, contacts, &step);
         }
         match (walls, commit) {
             (Walls::Periodic(p), true) => {
@@ -508,6 +511,69 @@ impl LawVisitor for PairPass<'_> {
     }
 }
 
+/// The general pair pass ([`crate::forces::frictional`]) in the walls' space.
+#[allow(clippy::too_many_arguments)]
+fn general_pass<M: PairLaws>(
+    laws: &M,
+    walls: &Walls,
+    commit: bool,
+    bodies: &SolverBodies,
+    f: &mut [Vec3],
+    t: &mut [Vec3],
+    contacts: &mut ContactList,
+    step: &PairStep,
+) -> PairTally {
+    use crate::forces::frictional::frictional_pair_forces as pass;
+    match (walls, commit) {
+        (Walls::Periodic(p), true) => {
+            pass::<M, PeriodicSpace, true>(laws, p, bodies, f, t, contacts, step)
+        }
+        (Walls::Periodic(p), false) => {
+            pass::<M, PeriodicSpace, false>(laws, p, bodies, f, t, contacts, step)
+        }
+        (_, true) => pass::<M, FreeSpace, true>(laws, &FreeSpace, bodies, f, t, contacts, step),
+        (_, false) => pass::<M, FreeSpace, false>(laws, &FreeSpace, bodies, f, t, contacts, step),
+    }
+}
+
+/// The pair pass of a mixed powder: every pair with its materials' law and friction
+/// ([`crate::materials`]), through the general pass (torques, tangential forces).
+fn mixed_pair_forces(
+    bodies: &mut SolverBodies,
+    contacts: &mut ContactList,
+    walls: &Walls,
+    params: &StepParams,
+    laws: &MaterialLaws,
+    count: usize,
+    commit: bool,
+) -> PairTally {
+    let mut f = std::mem::take(&mut bodies.f);
+    let mut t = std::mem::take(&mut bodies.t);
+    t.resize(bodies.x.len(), Vec3::zeros());
+    let step = PairStep {
+        mass_scaling: params.mass_scaling,
+        dt: params.dt,
+        defer_cross: commit,
+        kernel: params.kernel,
+        history: true,
+        threads: params.threads,
+    };
+    let table = ByMaterial {
+        laws: &laws.pair,
+        friction: &laws.pair_friction,
+        material: &bodies.material,
+        count,
+    };
+    let tally = general_pass(
+        &table, walls, commit, bodies, &mut f, &mut t, contacts, &step,
+    );
+    bodies.f = f;
+    bodies.t = t;
+    tally
+}
+
+// a system takes what it reads as parameters (bevy's idiom)
+#[allow(clippy::too_many_arguments)]
 fn contact_forces(
     mut bodies: ResMut<SolverBodies>,
     mut contacts: ResMut<ContactList>,
@@ -516,7 +582,24 @@ fn contact_forces(
     material: Res<MaterialRes>,
     walls: Res<Walls>,
     params: Res<StepParams>,
+    (mut materials, mut laws): (ResMut<Materials>, ResMut<MaterialLaws>),
 ) {
+    if !bodies.material.is_empty() {
+        let t = process.temperature;
+        laws.update(&mut materials, t, process.forced_law());
+        let commit = process.is_advancing();
+        let count = materials.count();
+        tally.pairs = mixed_pair_forces(
+            &mut bodies,
+            &mut contacts,
+            &walls,
+            &params,
+            &laws,
+            count,
+            commit,
+        );
+        return;
+    }
     // the force loop replaces every force (each block zeroes its own, in parallel)
     let mut f = std::mem::take(&mut bodies.f);
     let mut t = std::mem::take(&mut bodies.t);
@@ -562,7 +645,7 @@ fn wall_forces(
     mut walls: ResMut<Walls>,
     mut tally: ResMut<StepTally>,
     process: Res<Process>,
-    (material, params): (Res<MaterialRes>, Res<StepParams>),
+    (material, params, laws): (Res<MaterialRes>, Res<StepParams>, Res<MaterialLaws>),
     // the Verlet list's displacements bound when the particles near a wall are listed again
     (verlet, mut near): (Res<VerletList>, ResMut<NearWalls>),
     mut scratch: Local<Vec<[f64; 3]>>,
@@ -575,15 +658,23 @@ fn wall_forces(
     let friction = Friction::at_walls(&material.0);
     let mut f = std::mem::take(&mut bodies.f);
     let mut t = std::mem::take(&mut bodies.t);
+    // a mixed powder: each particle's own wall law and friction (`contact_forces` made them)
+    let mixed = !bodies.material.is_empty();
     let wall_step = WallStep {
         law: &law,
         friction,
+        materials: mixed.then(|| WallMaterials {
+            laws: &laws.wall,
+            friction: &laws.wall_friction,
+            material: &bodies.material,
+        }),
         mass_scaling: params.mass_scaling,
         dt: params.dt,
         commit: process.is_advancing(),
     };
-    // a step with torques (`contact_forces` sized them) and wall friction or rolling resistance
-    let tangential = !t.is_empty() && !friction.is_none();
+    // a step with torques (`contact_forces` sized them) and wall friction or rolling
+    // resistance, or a mixed powder (the general wall pass takes per-particle laws)
+    let tangential = !t.is_empty() && (!friction.is_none() || mixed);
     match &mut *walls {
         Walls::Die(die) => {
             let near = near.update(&die.geometry, &bodies, &verlet);
@@ -942,18 +1033,29 @@ fn measure(
     params: Res<StepParams>,
     mut sample: ResMut<Sample>,
     mut q: Query<(&ParticleIndex, &mut ParticleStress)>,
-    (expansion, mut clock): (
+    (expansion, mut clock, materials): (
         Res<crate::thermal::ThermalExpansion>,
         Option<ResMut<crate::phases::PhaseClock>>,
+        Res<Materials>,
     ),
 ) {
     let law = KelvinVoigt::new(&LawContext {
         material: &material.0,
         temperature: process.temperature,
     });
-    let k = material.0.contact_stiffness;
     let s = params.mass_scaling;
-    let tangential_walls = !bodies.t.is_empty() && !Friction::at_walls(&material.0).is_none();
+    // a mixed powder's wall contacts are listed by the general wall pass
+    let mixed = !bodies.material.is_empty();
+    let k = if mixed {
+        Stiffness::ByMaterial {
+            materials: &materials,
+            material: &bodies.material,
+        }
+    } else {
+        Stiffness::Uniform(material.0.contact_stiffness)
+    };
+    let tangential_walls =
+        !bodies.t.is_empty() && (mixed || !Friction::at_walls(&material.0).is_none());
     let walls_measured = match &*walls {
         Walls::Die(d) if tangential_walls => WallContacts::Listed(&d.springs.evaluated),
         Walls::Die(d) => WallContacts::Die(&d.geometry, &law),
@@ -1045,11 +1147,7 @@ fn measure(
         punch_stress,
         height,
         // the particles' volume at this temperature (their masses do not change)
-        relative_density: info.solid_volume
-            * expansion
-                .factor(expansion.particles, process.temperature)
-                .powi(3)
-            / volume,
+        relative_density: expansion.solid_volume(&info.solid_volumes, process.temperature) / volume,
         stress,
         stress_by_particles: res.particle_sum / volume,
         principal_stress: principal_values(&stress),

@@ -16,14 +16,12 @@ use crate::process::Process;
 use bevy_ecs::prelude::*;
 
 /// The expansion coefficients of a run and their reference (a resource).
-#[derive(
-    Resource, Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize,
-)]
+#[derive(Resource, Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ThermalExpansion {
     /// T₀, K: the temperature at which the radii are the pipeline's.
     pub reference_temperature: f64,
-    /// α of the particles, 1/K.
-    pub particles: f64,
+    /// α of the particles of each material id, 1/K.
+    pub particles: Vec<f64>,
     /// α of the die, 1/K.
     pub die: f64,
     /// The die's radius at T₀, m (0 without a die).
@@ -39,7 +37,17 @@ impl ThermalExpansion {
 
     /// Whether the particles expand.
     pub fn particles_expand(&self) -> bool {
-        self.particles != 0.0
+        self.particles.iter().any(|&a| a != 0.0)
+    }
+
+    /// The particles' solid volume at temperature `t` (K), from each material's at T₀
+    /// (`by_material`, m³): `Σ V_m [1 + α_m (T − T₀)]³`, m³.
+    pub fn solid_volume(&self, by_material: &[f64], t: f64) -> f64 {
+        by_material
+            .iter()
+            .zip(&self.particles)
+            .map(|(v, &a)| v * self.factor(a, t).powi(3))
+            .sum()
     }
 }
 
@@ -52,7 +60,7 @@ pub fn expand(
     mut walls: ResMut<Walls>,
     mut verlet: ResMut<VerletList>,
 ) {
-    let te = *expansion;
+    let te = &*expansion;
     let t = process.temperature;
     if te.die != 0.0
         && let Walls::Die(d) = &mut *walls
@@ -64,18 +72,19 @@ pub fn expand(
     }
     let b = &mut *bodies;
     let n = b.r.len();
+    // α of particle k: its material's (the first material's when all are of it)
+    let alpha = |k: usize| te.particles[b.material.get(k).map_or(0, |&m| m as usize)];
     if b.r0.len() != n {
         // without reference radii (particles made outside the pipeline): the present ones
-        b.r0 = b.r.iter().map(|r| r / te.factor(te.particles, t)).collect();
+        b.r0 = (0..n).map(|k| b.r[k] / te.factor(alpha(k), t)).collect();
     }
-    let s = te.factor(te.particles, t);
-    let rate = te.particles * process.temperature_rate;
     b.rdot.resize(n, 0.0);
     let mut largest = 0.0f64;
-    for ((r, r0), rdot) in b.r.iter_mut().zip(&b.r0).zip(&mut b.rdot) {
-        *r = r0 * s;
-        *rdot = r0 * rate;
-        largest = largest.max(*r);
+    for k in 0..n {
+        let a = alpha(k);
+        b.r[k] = b.r0[k] * te.factor(a, t);
+        b.rdot[k] = b.r0[k] * (a * process.temperature_rate);
+        largest = largest.max(b.r[k]);
     }
     // what the radii grew since the Verlet list was built is charged to its skin
     verlet.growth = (largest - verlet.r_max).max(0.0);

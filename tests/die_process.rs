@@ -122,7 +122,7 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
     let mut below = 0;
     let summary = sim.run(&mut ()).unwrap();
     for s in &summary.samples {
-        if s.temperature < loaded.pipeline.material.sintering_onset {
+        if s.temperature < loaded.pipeline.materials()[0].sintering_onset {
             below += 1;
         }
     }
@@ -161,7 +161,7 @@ fn density_rises_while_sintering_and_the_punch_follows_the_pressure() {
 fn below_the_sintering_onset_no_contact_uses_the_sintering_law() {
     let loaded = load("small_hot_press.ron");
     let mut sim = Simulation::new(&loaded).unwrap();
-    let onset = loaded.pipeline.material.sintering_onset;
+    let onset = loaded.pipeline.materials()[0].sintering_onset;
     for k in 0..3 {
         sim.begin_phase(k);
         let steps = if k == 0 { 2000 } else { sim.plans[k].steps };

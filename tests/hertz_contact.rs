@@ -104,7 +104,7 @@ fn a_hertzian_maxwell_spring_has_the_hertz_stiffness_of_the_contact() {
     let loaded =
         sinterdem::config::parse_pipeline(&text, std::path::Path::new("h.ron"), &[]).unwrap();
     let law = Sintering::new(&LawContext {
-        material: &loaded.pipeline.material,
+        material: &loaded.pipeline.materials()[0],
         temperature: 1673.15,
     });
     let (r_star, u) = (R / 2.0, 1e-7);

@@ -26,7 +26,8 @@ fn material(neck_viscosity: f64) -> Material {
     parse_pipeline(&text, Path::new("m.ron"), &[])
         .unwrap_or_else(|e| panic!("{e}"))
         .pipeline
-        .material
+        .materials()[0]
+        .clone()
 }
 
 /// A sintering contact of two 10 µm spheres at overlap `u`, slipping at `v` along x for

@@ -20,7 +20,8 @@ fn test_material(min_neck: f64, diffusion: f64) -> Material {
         ..sinterdem::config::default_pipeline(&[])
             .unwrap()
             .pipeline
-            .material
+            .materials()[0]
+            .clone()
     }
 }
 
@@ -109,7 +110,7 @@ fn maxwell_element_under_constant_force_creeps_at_force_over_viscosity() {
 #[test]
 fn boundary_diffusion_at_the_reference_temperature_equals_table_1() {
     let loaded = sinterdem::config::default_pipeline(&[]).unwrap();
-    let m = &loaded.pipeline.material;
+    let m = &loaded.pipeline.materials()[0].clone();
     assert_eq!(m.boundary_diffusion.at(1673.15), 1.85e-20);
     // eq. 18
     let db = effective_diffusion(m, 1673.15);

@@ -107,7 +107,8 @@ fn steps_below_the_stable_limit_stay_bounded_and_above_it_are_refused() {
     let m = sinterdem::config::parse_pipeline(&text, std::path::Path::new("t.ron"), &[])
         .unwrap()
         .pipeline
-        .material;
+        .materials()[0]
+        .clone();
     let stable = sinterdem::params::stable_time_step(m_min, &m, 1.0);
     let fixed = text.replace("Auto(safety: 0.2)", &format!("Fixed({:e})", 1.5 * stable));
     let err = sinterdem::config::parse_pipeline(&fixed, std::path::Path::new("t.ron"), &[])
@@ -175,7 +176,8 @@ fn limits() -> (f64, f64) {
         sinterdem::config::parse_pipeline(&cluster(0.1, 0.2), std::path::Path::new("t.ron"), &[])
             .unwrap()
             .pipeline
-            .material;
+            .materials()[0]
+            .clone();
     let m_min = 5910.0 * 4.0 / 3.0 * std::f64::consts::PI * 1.0e-15;
     (
         sinterdem::params::critical_time_step(m_min, &m, 1.0),

@@ -251,6 +251,44 @@ macro_rules! contact_laws {
             pub fn visit<V: LawVisitor>(self, ctx: &LawContext, visitor: V) -> V::Output {
                 match self { $(LawChoice::$variant => visitor.visit(<$ty>::new(ctx))),* }
             }
+            /// Build the selected law for this step as an [`AnyLaw`].
+            pub fn build(self, ctx: &LawContext) -> AnyLaw {
+                match self { $(LawChoice::$variant => AnyLaw::$variant(<$ty>::new(ctx))),* }
+            }
+        }
+
+        /// One of the registered laws, chosen per contact: the pairs of a mixed powder, whose
+        /// materials (and so laws) differ from pair to pair ([`crate::materials`]). A match per
+        /// contact, no dynamic dispatch.
+        #[derive(Debug, Clone, Copy)]
+        pub enum AnyLaw { $(#[doc = concat!("`", stringify!($ty), "`")] $variant($ty)),* }
+
+        impl ContactLaw for AnyLaw {
+            const NAME: &'static str = "any";
+            // some pair's law may read or leave a history
+            const HISTORY: bool = true;
+            fn new(ctx: &LawContext) -> Self {
+                LawChoice::for_temperature(ctx.material, ctx.temperature).build(ctx)
+            }
+            #[inline]
+            fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
+                match self { $(AnyLaw::$variant(l) => l.normal_force::<COMMIT>(g, s)),* }
+            }
+            #[inline]
+            fn tangential_spring(&self, g: &PairGeometry, s: &ContactState) -> Option<TangentialSpring> {
+                match self { $(AnyLaw::$variant(l) => l.tangential_spring(g, s)),* }
+            }
+            #[inline]
+            fn contact_force<const COMMIT: bool>(
+                &self,
+                g: &PairGeometry,
+                k: &ContactKinematics,
+                friction: &Friction,
+                s: &mut ContactState,
+                spring: &mut crate::math::Vec3,
+            ) -> ContactForce {
+                match self { $(AnyLaw::$variant(l) => l.contact_force::<COMMIT>(g, k, friction, s, spring)),* }
+            }
         }
     };
 }

@@ -14,11 +14,12 @@
 //!
 //! The frictionless steps keep the normal-force loop of [`super::pair_forces`] (bitwise and in
 //! speed what it was): this pass runs only when a material's particle friction, rolling
-//! resistance or neck viscosity is above zero, or its particles expand with the temperature.
+//! resistance or neck viscosity is above zero, when its particles expand with the temperature,
+//! or when the powder mixes materials (each pair then takes its materials' law, [`ByMaterial`]).
 
 use super::{PairStep, PairTally, SolverBodies};
 use crate::contact::friction::{ContactKinematics, Friction};
-use crate::contact::{ContactLaw, ContactState, PairGeometry};
+use crate::contact::{AnyLaw, ContactLaw, ContactState, PairGeometry};
 use crate::math::Vec3;
 use crate::measure::moment_of_inertia;
 use crate::neighbour::{ContactList, Space};
@@ -26,6 +27,55 @@ use crate::neighbour::{ContactList, Space};
 /// Pairs (and particles) a task of the pass takes at a time: fixed, so that which task sums
 /// what does not depend on the thread count.
 const CHUNK: usize = 2048;
+
+/// The law and tangential model of each pair: one for every pair ([`Uniform`]), or by the
+/// materials of its two particles ([`ByMaterial`]).
+pub trait PairLaws: Sync {
+    /// The law type.
+    type Law: ContactLaw;
+    /// The law and tangential model of the pair of particles `i` and `j`.
+    fn of(&self, i: usize, j: usize) -> (&Self::Law, &Friction);
+}
+
+/// One law and tangential model for every pair.
+#[derive(Debug, Clone, Copy)]
+pub struct Uniform<'a, L> {
+    /// The law.
+    pub law: &'a L,
+    /// The tangential model.
+    pub friction: &'a Friction,
+}
+
+impl<L: ContactLaw> PairLaws for Uniform<'_, L> {
+    type Law = L;
+    #[inline(always)]
+    fn of(&self, _: usize, _: usize) -> (&L, &Friction) {
+        (self.law, self.friction)
+    }
+}
+
+/// The laws of a mixed powder: the pair of particles i and j takes
+/// `laws[m_i * count + m_j]` ([`crate::materials::MaterialLaws`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ByMaterial<'a> {
+    /// The law of each pair of materials.
+    pub laws: &'a [AnyLaw],
+    /// The tangential model of each pair of materials.
+    pub friction: &'a [Friction],
+    /// Each particle's material id.
+    pub material: &'a [u16],
+    /// The number of materials.
+    pub count: usize,
+}
+
+impl PairLaws for ByMaterial<'_> {
+    type Law = AnyLaw;
+    #[inline(always)]
+    fn of(&self, i: usize, j: usize) -> (&AnyLaw, &Friction) {
+        let t = self.material[i] as usize * self.count + self.material[j] as usize;
+        (&self.laws[t], &self.friction[t])
+    }
+}
 
 /// One pair's contribution: the force on j (i receives its opposite) and the torques on i and j.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -77,14 +127,12 @@ impl Columns {
     }
 }
 
-/// Forces and torques of every candidate pair with the tangential model `friction`, written
-/// into `f` and `t` (their contents are replaced). See the module doc for the order of the sums.
+/// Forces and torques of every candidate pair with the pairs' `laws`, written into `f` and
+/// `t` (their contents are replaced). See the module doc for the order of the sums.
 #[inline(never)]
-#[allow(clippy::too_many_arguments)]
-pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
-    law: &L,
+pub fn frictional_pair_forces<M: PairLaws, S: Space, const COMMIT: bool>(
+    laws: &M,
     space: &S,
-    friction: &Friction,
     bodies: &SolverBodies,
     f: &mut [Vec3],
     t: &mut [Vec3],
@@ -140,10 +188,9 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         t.fill(Vec3::zeros());
         let mut tally = PairTally::default();
         for p in 0..pairs.len() {
-            let o = pair_contact::<L, S, COMMIT>(
-                law,
+            let o = pair_contact::<M, S, COMMIT>(
+                laws,
                 space,
-                friction,
                 bodies,
                 pairs[p],
                 root_m[p] * sqrt_s,
@@ -175,10 +222,9 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
         let first = k * CHUNK;
         for q in 0..out.len() {
             let p = first + q;
-            out[q] = pair_contact::<L, S, COMMIT>(
-                law,
+            out[q] = pair_contact::<M, S, COMMIT>(
+                laws,
                 space,
-                friction,
                 bodies,
                 pairs[p],
                 root_m[p] * sqrt_s,
@@ -230,10 +276,9 @@ pub fn frictional_pair_forces<L: ContactLaw, S: Space, const COMMIT: bool>(
 /// [`crate::contact::friction`]'s conventions.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair_contact<L: ContactLaw, S: Space, const COMMIT: bool>(
-    law: &L,
+fn pair_contact<M: PairLaws, S: Space, const COMMIT: bool>(
+    laws: &M,
     space: &S,
-    friction: &Friction,
     b: &SolverBodies,
     (i, j): (u32, u32),
     sqrt_reduced_mass: f64,
@@ -259,6 +304,7 @@ fn pair_contact<L: ContactLaw, S: Space, const COMMIT: bool>(
         }
         return PairOut::default();
     }
+    let (law, friction) = laws.of(i, j);
     let dist = dist2.sqrt();
     let n = d * (1.0 / dist);
     let overlap = sum - dist;

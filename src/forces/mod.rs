@@ -33,11 +33,12 @@ use split::*;
 pub use split::{MAX_GHOST_RUNS, SplitRows};
 
 pub use wall_friction::{
-    WallContact, WallSet, WallSprings, WallStep, floor_contacts_of, frictional_wall_forces,
+    WallContact, WallMaterials, WallSet, WallSprings, WallStep, floor_contacts_of,
+    frictional_wall_forces,
 };
 pub use walls::{
-    DieGeometry, NearWalls, WallKind, WallTally, die_wall_contacts, die_wall_forces,
-    list_near_walls,
+    DieGeometry, NearWalls, WallKind, WallLaws, WallLawsByMaterial, WallTally, die_wall_contacts,
+    die_wall_forces, list_near_walls,
 };
 
 /// Structure-of-arrays view of the particles that the solver advances (Avian's "solver
@@ -65,6 +66,9 @@ pub struct SolverBodies {
     pub r0: Vec<f64>,
     /// See [`SolverBodies::r0`].
     pub rdot: Vec<f64>,
+    /// Material ids ([`crate::materials`]): one per particle in a powder that mixes materials,
+    /// empty when every particle is of the first material.
+    pub material: Vec<u16>,
 }
 
 impl SolverBodies {
@@ -93,6 +97,7 @@ impl SolverBodies {
             t: Vec::new(),
             r0: Vec::new(),
             rdot: Vec::new(),
+            material: Vec::new(),
         }
     }
 }

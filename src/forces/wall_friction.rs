@@ -9,7 +9,7 @@
 //! loses its spring). The pass is serial and visits contacts in particle order: its sums are
 //! the same for any thread count.
 
-use super::walls::die_wall_contacts_of;
+use super::walls::{WallLaws, WallLawsByMaterial, die_wall_contacts_of};
 use super::{DieGeometry, SolverBodies, WallKind, WallTally};
 use crate::contact::friction::{ContactKinematics, Friction, TangentialSpring};
 use crate::contact::kelvin_voigt::KelvinVoigt;
@@ -67,13 +67,14 @@ pub enum WallSet<'a> {
 /// The normal contact of every particle `indices` with the floor z = 0 (as the bottom punch of
 /// [`die_wall_contacts_of`]): `visit(i, wall, s, force_on_particle, u)`.
 pub fn floor_contacts_of(
-    law: &KelvinVoigt,
+    laws: &impl WallLaws,
     bodies: &SolverBodies,
     indices: impl IntoIterator<Item = usize>,
     mass_scaling: f64,
     mut visit: impl FnMut(usize, WallKind, Vec3, Vec3, f64),
 ) {
     for i in indices {
+        let law = laws.law(i);
         let (x, v, r) = (&bodies.x[i], &bodies.v[i], bodies.r[i]);
         if x.z < r {
             let u = r - x.z;
@@ -90,6 +91,18 @@ pub fn floor_contacts_of(
     }
 }
 
+/// Each material's wall law and wall friction, and each particle's material id (a mixed
+/// powder).
+#[derive(Debug, Clone, Copy)]
+pub struct WallMaterials<'a> {
+    /// The compaction law of each material's wall contacts.
+    pub laws: &'a [KelvinVoigt],
+    /// The wall friction of each material.
+    pub friction: &'a [Friction],
+    /// Each particle's material id.
+    pub material: &'a [u16],
+}
+
 /// What a frictional wall pass needs besides the particles.
 #[derive(Debug, Clone, Copy)]
 pub struct WallStep<'a> {
@@ -97,6 +110,9 @@ pub struct WallStep<'a> {
     pub law: &'a KelvinVoigt,
     /// The particle–wall friction.
     pub friction: Friction,
+    /// In a mixed powder, each particle's own law and friction instead of `law` and
+    /// `friction`.
+    pub materials: Option<WallMaterials<'a>>,
     /// Mass scaling S.
     pub mass_scaling: f64,
     /// Time step, s.
@@ -155,18 +171,23 @@ pub fn frictional_wall_forces(
             relative_spin: w,
             reduced_inertia: inertia,
         };
+        let (law, friction) = match &step.materials {
+            Some(w) => {
+                let a = w.material[i] as usize;
+                (&w.laws[a], &w.friction[a])
+            }
+            None => (step.law, &step.friction),
+        };
         let spring_law = TangentialSpring {
-            stiffness: step.friction.stiffness_ratio * step.law.stiffness,
-            damping: step.law.damping(m * step.mass_scaling),
+            stiffness: friction.stiffness_ratio * law.stiffness,
+            damping: law.damping(m * step.mass_scaling),
         };
         let ft = if step.commit {
-            step.friction
-                .sliding::<true>(spring_law, normal, &k, step.dt, &mut spring)
+            friction.sliding::<true>(spring_law, normal, &k, step.dt, &mut spring)
         } else {
-            step.friction
-                .sliding::<false>(spring_law, normal, &k, step.dt, &mut spring)
+            friction.sliding::<false>(spring_law, normal, &k, step.dt, &mut spring)
         };
-        let rolling = step.friction.rolling_torque(normal, r, &k, step.dt);
+        let rolling = friction.rolling_torque(normal, r, &k, step.dt);
         f[i] += fv + ft;
         t[i] += s.cross(&ft) + rolling;
         tally.contacts += 1;
@@ -194,17 +215,25 @@ pub fn frictional_wall_forces(
         }
     };
     let indices = near.iter().map(|&i| i as usize);
-    match walls {
-        WallSet::Die(die) => die_wall_contacts_of(
-            die,
-            step.law,
-            bodies,
-            indices,
-            step.mass_scaling,
-            &mut contact,
-        ),
-        WallSet::Floor => {
-            floor_contacts_of(step.law, bodies, indices, step.mass_scaling, &mut contact)
+    let s = step.mass_scaling;
+    match (walls, &step.materials) {
+        (WallSet::Die(die), None) => {
+            die_wall_contacts_of(die, step.law, bodies, indices, s, &mut contact)
+        }
+        (WallSet::Die(die), Some(w)) => {
+            let laws = WallLawsByMaterial {
+                laws: w.laws,
+                material: w.material,
+            };
+            die_wall_contacts_of(die, &laws, bodies, indices, s, &mut contact)
+        }
+        (WallSet::Floor, None) => floor_contacts_of(step.law, bodies, indices, s, &mut contact),
+        (WallSet::Floor, Some(w)) => {
+            let laws = WallLawsByMaterial {
+                laws: w.laws,
+                material: w.material,
+            };
+            floor_contacts_of(&laws, bodies, indices, s, &mut contact)
         }
     }
     (springs.springs, springs.next) = if step.commit {

@@ -28,6 +28,36 @@ pub struct DieGeometry {
     pub top_velocity: f64,
 }
 
+/// The compaction law of each particle's wall contacts: one for every particle (a
+/// [`KelvinVoigt`]), or its material's ([`WallLawsByMaterial`]).
+pub trait WallLaws {
+    /// The law of particle `i`'s wall contacts.
+    fn law(&self, i: usize) -> &KelvinVoigt;
+}
+
+impl WallLaws for KelvinVoigt {
+    #[inline(always)]
+    fn law(&self, _: usize) -> &KelvinVoigt {
+        self
+    }
+}
+
+/// The wall laws of a mixed powder: particle i takes `laws[material[i]]`.
+#[derive(Debug, Clone, Copy)]
+pub struct WallLawsByMaterial<'a> {
+    /// The law of each material.
+    pub laws: &'a [KelvinVoigt],
+    /// Each particle's material id.
+    pub material: &'a [u16],
+}
+
+impl WallLaws for WallLawsByMaterial<'_> {
+    #[inline(always)]
+    fn law(&self, i: usize) -> &KelvinVoigt {
+        &self.laws[self.material[i] as usize]
+    }
+}
+
 /// Visit every particle–wall contact of the die: `visit(i, wall, s, force_on_particle, u)`,
 /// where `s` is the vector from the centre to the contact point (for eq. 23) and `u` the
 /// overlap, m. Wall contacts always use
@@ -47,14 +77,15 @@ pub fn die_wall_contacts(
 #[inline]
 pub(super) fn die_wall_contacts_of(
     die: &DieGeometry,
-    law: &KelvinVoigt,
+    laws: &impl WallLaws,
     bodies: &SolverBodies,
     indices: impl IntoIterator<Item = usize>,
     mass_scaling: f64,
     mut visit: impl FnMut(usize, WallKind, Vec3, Vec3, f64),
 ) {
-    let k = law.stiffness;
     for i in indices {
+        let law = laws.law(i);
+        let k = law.stiffness;
         let (x, v, r) = (&bodies.x[i], &bodies.v[i], bodies.r[i]);
         // the dashpot (a square root) only for particles that touch a wall
         let c = || law.damping(bodies.m[i] * mass_scaling);

@@ -101,7 +101,7 @@ impl Recorder for McapSink {
     fn particles(&mut self, snap: &ParticleSnapshot) -> io::Result<()> {
         let pos: Vec<[f64; 3]> = snap.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
         self.rec()?
-            .particles(snap.time, &pos, snap.radii, snap.mean_stress)
+            .particles(snap.time, &pos, snap.radii, snap.mean_stress, snap.material)
             .map_err(io_err)
     }
     fn finish(&mut self) -> io::Result<()> {

@@ -2,13 +2,13 @@
 //! at the end of each phase), to start other runs from. See [`PackingPlugin`].
 //!
 //! The file is a packing file as `powder: File(...)` reads it (see [`crate::powder`]): a
-//! comment line, the header `x,y,z,r,vx,vy,vz,wx,wy,wz` and one row a particle in the solver's
-//! order, in m, m/s and rad/s. Numbers are written in Rust's shortest round-trip form, so a packing read back
+//! comment line, the header `x,y,z,r,vx,vy,vz,wx,wy,wz` (and `material`, the material id, for a
+//! mixed powder) and one row a particle in the solver's order, in m, m/s and rad/s. Numbers are written in Rust's shortest round-trip form, so a packing read back
 //! gives every position, radius, velocity and angular velocity to the last bit: fill once, then run many variants
 //! from the same packing.
 
 use super::{Record, RecordErrors, RecordEvent, RecordSet, RecordTick};
-use crate::components::{AngularVelocity, ParticleIndex, Position, Radius, Velocity};
+use crate::components::{AngularVelocity, MaterialId, ParticleIndex, Position, Radius, Velocity};
 use crate::math::Vec3;
 use crate::measure::Sample;
 use crate::phases::ProcessPhase;
@@ -55,17 +55,24 @@ impl Plugin for PackingPlugin {
     }
 }
 
-/// One particle of a packing file: position, radius, velocity, angular velocity.
-pub type PackedParticle = (Vec3, f64, Vec3, Vec3);
+/// One particle of a packing file: position, radius, velocity, angular velocity, material id.
+pub type PackedParticle = (Vec3, f64, Vec3, Vec3, u16);
 
-/// The rows of a packing file: `x,y,z,r,vx,vy,vz,wx,wy,wz`, one particle a row, in index order.
+/// The rows of a packing file: `x,y,z,r,vx,vy,vz,wx,wy,wz`, and `material` when a particle is
+/// not of the first material, one particle a row, in index order.
 pub fn packing_csv(comment: &str, particles: &[PackedParticle]) -> String {
-    let mut s = format!("# {comment}\nx,y,z,r,vx,vy,vz,wx,wy,wz\n");
-    for (x, r, v, w) in particles {
+    let mixed = particles.iter().any(|p| p.4 != 0);
+    let mut s = format!("# {comment}\nx,y,z,r,vx,vy,vz,wx,wy,wz");
+    s.push_str(if mixed { ",material\n" } else { "\n" });
+    for (x, r, v, w, m) in particles {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{}",
             x.x, x.y, x.z, r, v.x, v.y, v.z, w.x, w.y, w.z
         ));
+        if mixed {
+            s.push_str(&format!(",{m}"));
+        }
+        s.push('\n');
     }
     s
 }
@@ -86,6 +93,7 @@ fn write_packing(
         &Radius,
         &Velocity,
         &AngularVelocity,
+        &MaterialId,
     )>,
     mut errors: ResMut<RecordErrors>,
 ) {
@@ -111,9 +119,9 @@ fn write_packing(
         _ => return,
     };
     let zero = Vec3::zeros();
-    let mut particles = vec![(zero, 0.0, zero, zero); q.iter().len()];
-    for (i, x, r, v, w) in &q {
-        particles[i.0 as usize] = (x.0, r.0, v.0, w.0);
+    let mut particles = vec![(zero, 0.0, zero, zero, 0); q.iter().len()];
+    for (i, x, r, v, w, m) in &q {
+        particles[i.0 as usize] = (x.0, r.0, v.0, w.0, m.0);
     }
     let comment = format!(
         "sinterdem packing of {}: {} particles, phase {}, process time {} s, step {}",

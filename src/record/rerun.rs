@@ -94,7 +94,7 @@ impl Recorder for RerunSink {
         let r = self.rec()?;
         r.set_time(snap.step, snap.time);
         let pos: Vec<[f64; 3]> = snap.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
-        r.particles(&pos, snap.radii, snap.mean_stress)
+        r.particles(&pos, snap.radii, snap.mean_stress, snap.material)
             .map_err(io_err)
     }
 

@@ -111,21 +111,24 @@ impl Simulation {
             particles,
             walls,
             solid_volume: vs,
+            solid_volumes,
             r_min,
             r_max,
             mean_radius,
             ..
         } = specimen;
+        let materials = crate::materials::Materials::new(p.materials());
         // the app
         let mut app = App::new();
         app.add_plugins(StatesPlugin);
         app.init_state::<ProcessPhase>();
         app.add_plugins((StepPlugin, PhasePlugins, RecordPlugin));
-        app.insert_resource(MaterialRes(p.material.clone()));
+        // the bulk of the powder for the time scales (the material itself with one)
+        app.insert_resource(MaterialRes(materials.bulk(&solid_volumes)));
         app.insert_resource(Process::new(
             p.initial_temperature,
             p.initial_pressure,
-            &p.material,
+            &p.materials()[0],
         ));
         let die_expansion = match p.container {
             crate::config::Container::Die {
@@ -139,14 +142,17 @@ impl Simulation {
         };
         app.insert_resource(crate::thermal::ThermalExpansion {
             reference_temperature: p.initial_temperature,
-            particles: p.material.thermal_expansion,
+            particles: p.materials().iter().map(|m| m.thermal_expansion).collect(),
             die: die_expansion,
             die_radius,
         });
         app.insert_resource(walls);
         app.insert_resource(VerletList::new(SKIN * r_min));
+        app.insert_resource(materials);
+        app.insert_resource(crate::materials::MaterialLaws::default());
         app.insert_resource(SpecimenInfo {
             solid_volume: vs,
+            solid_volumes,
             mean_radius,
             radii: (r_min, r_max),
             fields: (p.record.layers, p.record.rings),
@@ -162,8 +168,8 @@ impl Simulation {
                 Force::default(),
                 Radius(q.radius),
                 ReferenceRadius(q.radius),
-                Mass(p.material.density * sphere_volume(q.radius)),
-                MaterialId(0),
+                Mass(p.materials()[q.material as usize].density * sphere_volume(q.radius)),
+                MaterialId(q.material),
                 ParticleStress::default(),
             ));
             entities.push(e.id());
@@ -310,26 +316,31 @@ impl Simulation {
         let gravity = self.pipeline.phases[k].spec().and_then(|s| s.gravity);
         let mut params = StepParams::new(plan.dt, plan.mass_scaling, gravity, &self.execution);
         let world = self.app.world_mut();
-        let material = &self.pipeline.material;
+        let materials = world.resource::<crate::materials::Materials>();
         let mut t = world.resource::<Process>().temperature;
         let mut later = false;
         for ph in &self.pipeline.phases[k.min(self.pipeline.phases.len())..] {
             let spec = ph.spec();
             let end = spec.and_then(|s| s.temperature).unwrap_or(t);
-            let law = spec
+            let forced = spec
                 .and_then(|s| s.contact.as_deref())
-                .and_then(LawChoice::from_name)
-                .unwrap_or_else(|| LawChoice::for_temperature(material, t.max(end)));
-            later |= law.history();
+                .and_then(LawChoice::from_name);
+            // any pair's law (a pair of one material is that material)
+            for material in materials.pairs() {
+                let law =
+                    forced.unwrap_or_else(|| LawChoice::for_temperature(material, t.max(end)));
+                later |= law.history();
+            }
             t = end;
         }
+        let plastic = materials.list.iter().any(|m| m.plasticity > 0.0);
         let kept = world
             .resource::<ContactList>()
             .state
             .iter()
             .any(|s| s.bonded || s.rest_overlap != 0.0);
         // a plastic compaction law writes permanent overlaps
-        params.history = later || kept || material.plasticity > 0.0;
+        params.history = later || kept || plastic;
         world.insert_resource(params);
     }
 

@@ -50,7 +50,19 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
     } = specimen;
     let (vs, r_min, r_max, mean_radius) = (*vs, *r_min, *r_max, *mean_radius);
     // phase plans
-    let m_min = p.material.density * sphere_volume(r_min);
+    // the time step from the stiffest contact and the lightest particle; time scales from the
+    // bulk of the powder (both the material itself with one)
+    let table = crate::materials::Materials::new(p.materials());
+    let governing = table.governing();
+    let bulk = table.bulk(&specimen.solid_volumes);
+    let m_min = match p.materials() {
+        [one] => one.density * sphere_volume(r_min),
+        all => specimen
+            .particles
+            .iter()
+            .map(|q| all[q.material as usize].density * sphere_volume(q.radius))
+            .fold(f64::INFINITY, f64::min),
+    };
     // the specimen's lowest natural period at S = 1, for Auto mass scaling: the axial mode
     // of the die column at a packed height (solid fraction 0.6), or across the box
     let period_at_one = {
@@ -67,9 +79,9 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
             _ => 0.0,
         };
         crate::params::axial_period(
-            p.material.contact_stiffness,
+            bulk.contact_stiffness,
             mean_radius,
-            p.material.density,
+            bulk.density,
             1.0,
             height,
         )
@@ -82,7 +94,7 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
         };
         let phase_duration = ph.spec().map_or(0.0, |s| s.duration);
         let mass_scaling = integ.mass_scaling.resolve(phase_duration, period_at_one);
-        let (dt, critical) = choose_time_step(&integ.time_step, mass_scaling, m_min, &p.material)
+        let (dt, critical) = choose_time_step(&integ.time_step, mass_scaling, m_min, &governing)
             .map_err(|m| field_err(&field, m))?;
         let (steps, duration, dt) = match ph.spec() {
             Some(s) if s.duration > 0.0 => {
@@ -121,8 +133,8 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
                 let scales = FillScales::new(
                     r_min,
                     r_max,
-                    p.material.density,
-                    p.material.contact_stiffness,
+                    bulk.density,
+                    bulk.contact_stiffness,
                     mass_scaling,
                 );
                 let (t_n, v_t) = (scales.contact_period, scales.terminal_speed);
@@ -155,7 +167,7 @@ pub fn plan_phases(loaded: &LoadedPipeline, specimen: &Specimen) -> Result<Vec<P
             name: ph.kind(),
             dt,
             critical_dt: critical,
-            stable_dt: crate::params::stable_time_step(m_min, &p.material, mass_scaling),
+            stable_dt: crate::params::stable_time_step(m_min, &governing, mass_scaling),
             mass_scaling,
             steps,
             duration,

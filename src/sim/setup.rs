@@ -7,7 +7,9 @@ use crate::error::{Error, InputError, locate_field};
 use crate::forces::DieGeometry;
 use crate::math::Vec3;
 use crate::neighbour::PeriodicSpace;
-use crate::powder::{ParticleInit, Region, random_loose_cloud, rng, sample_radii};
+use crate::powder::{
+    MixturePart, ParticleInit, Region, random_loose_cloud, rng, sample_mixture, sample_radii,
+};
 use crate::step::solid_volume;
 
 /// Solid fraction of the random loose cloud a generated powder starts from.
@@ -27,6 +29,8 @@ pub struct Specimen {
     pub walls: Walls,
     /// Σ V_p, m³.
     pub solid_volume: f64,
+    /// Σ V_p of each material id, m³.
+    pub solid_volumes: Vec<f64>,
     /// Smallest radius, m.
     pub r_min: f64,
     /// Largest radius, m.
@@ -43,6 +47,50 @@ pub fn field_error(loaded: &LoadedPipeline, field: &str, msg: String) -> InputEr
     InputError::new(&loaded.path, line, col, field, msg)
 }
 
+/// The region a loose cloud of `radii` (largest first) is placed in: the die up to the height
+/// at the cloud's density, a periodic box (enlarged for a contracting fill), or a cube in open
+/// space. Refused (a message on `container.size`) when a box is too small for the largest
+/// particle.
+fn cloud_region(
+    container: &Container,
+    radii: &[f64],
+    filling: Option<FillMethod>,
+) -> Result<Region, String> {
+    let vs: f64 = solid_volume(radii);
+    let region = match container {
+        Container::Die { diameter, .. } => {
+            let area = std::f64::consts::PI * diameter * diameter / 4.0;
+            Region::Cylinder {
+                radius: diameter / 2.0,
+                z0: 0.0,
+                // at least a few of the largest diameters, for tiny counts and wide size ratios
+                z1: (vs / (area * CLOUD_DENSITY)).max(3.0 * radii[0]),
+            }
+        }
+        Container::PeriodicBox { size } => {
+            let mut l = Vec3::new(size.0, size.1, size.2);
+            let phi = vs / (l.x * l.y * l.z);
+            if matches!(filling, Some(FillMethod::Contract { .. })) && phi > CLOUD_DENSITY {
+                l *= (phi / CLOUD_DENSITY).cbrt();
+            }
+            Region::PeriodicBox { size: l }
+        }
+        Container::Open { .. } => Region::Cube {
+            side: (vs / CLOUD_DENSITY).cbrt(),
+        },
+    };
+    if let Region::PeriodicBox { size } = region {
+        let r_max = radii[0];
+        if size.min() < 2.0 * (2.0 * r_max) * 1.2 {
+            return Err(format!(
+                "the box must be larger than 5 diameters of the largest particle ({:.3e} m)",
+                2.0 * r_max
+            ));
+        }
+    }
+    Ok(region)
+}
+
 /// Build the specimen of a pipeline: the particles and the container, with the checks that
 /// need both (a box large enough for the particles, particles inside the die).
 pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
@@ -53,52 +101,22 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
         Some(Phase::Filling { method, .. }) => Some(*method),
         _ => None,
     };
+    let no_room = |placed: usize, count: usize| {
+        field_err(
+            "powder.count",
+            format!(
+                "the powder cannot fit the container: only {placed} of {count} particles found \
+                 room in a loose cloud (solid fraction {CLOUD_DENSITY}); use a larger container, \
+                 fewer particles or Filling(method: Contract(…))"
+            ),
+        )
+    };
     let mut particles: Vec<ParticleInit> = match &p.powder {
         Powder::Powder { count, radius } => {
             let radii = sample_radii(radius, *count, &mut g);
-            let vs: f64 = solid_volume(&radii);
-            let region = match &p.container {
-                Container::Die { diameter, .. } => {
-                    let area = std::f64::consts::PI * diameter * diameter / 4.0;
-                    Region::Cylinder {
-                        radius: diameter / 2.0,
-                        z0: 0.0,
-                        // at least a few of the largest diameters, for tiny counts and wide size ratios
-                        z1: (vs / (area * CLOUD_DENSITY)).max(3.0 * radii[0]),
-                    }
-                }
-                Container::PeriodicBox { size } => {
-                    let mut l = Vec3::new(size.0, size.1, size.2);
-                    let phi = vs / (l.x * l.y * l.z);
-                    if matches!(filling, Some(FillMethod::Contract { .. })) && phi > CLOUD_DENSITY {
-                        l *= (phi / CLOUD_DENSITY).cbrt();
-                    }
-                    Region::PeriodicBox { size: l }
-                }
-                Container::Open { .. } => Region::Cube {
-                    side: (vs / CLOUD_DENSITY).cbrt(),
-                },
-            };
-            if let Region::PeriodicBox { size } = region {
-                let r_max = radii[0];
-                if size.min() < 2.0 * (2.0 * r_max) * 1.2 {
-                    return Err(field_err(
-                        "container.size",
-                        format!("the box must be larger than 5 diameters of the largest particle ({:.3e} m)", 2.0 * r_max),
-                    )
-                    .into());
-                }
-            }
-            random_loose_cloud(&radii, region, &mut g).map_err(|placed| {
-                field_err(
-                    "powder.count",
-                    format!(
-                        "the powder cannot fit the container: only {placed} of {count} particles \
-                         found room in a loose cloud (solid fraction {CLOUD_DENSITY}); use a \
-                         larger container, fewer particles or Filling(method: Contract(…))"
-                    ),
-                )
-            })?
+            let region = cloud_region(&p.container, &radii, filling)
+                .map_err(|msg| field_err("container.size", msg))?;
+            random_loose_cloud(&radii, region, &mut g).map_err(|placed| no_room(placed, *count))?
         }
         Powder::File(file) => {
             let path = if file.is_relative() {
@@ -124,13 +142,61 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
         }
         // checked by the pipeline's validation (`config::validate`): not empty, radii positive
         Powder::Particles(rows) => crate::powder::from_rows(rows),
+        Powder::Mixture { count, components } => {
+            let parts: Vec<MixturePart> = components
+                .iter()
+                .map(|c| MixturePart {
+                    // checked by the validation: the name is one of the materials'
+                    material: p
+                        .materials()
+                        .iter()
+                        .position(|m| m.name == c.material)
+                        .unwrap_or(0) as u16,
+                    radius: &c.radius,
+                    volume_fraction: c.volume_fraction,
+                })
+                .collect();
+            let drawn = sample_mixture(&parts, *count, &mut g);
+            let radii: Vec<f64> = drawn.iter().map(|d| d.0).collect();
+            let region = cloud_region(&p.container, &radii, filling)
+                .map_err(|msg| field_err("container.size", msg))?;
+            let mut cloud = random_loose_cloud(&radii, region, &mut g)
+                .map_err(|placed| no_room(placed, *count))?;
+            for (q, d) in cloud.iter_mut().zip(&drawn) {
+                q.material = d.1;
+            }
+            cloud
+        }
     };
+    if let Some((k, q)) = particles
+        .iter()
+        .enumerate()
+        .find(|(_, q)| q.material as usize >= p.materials().len())
+    {
+        return Err(field_err(
+            "powder",
+            format!(
+                "particle {k} is of material {}, but the pipeline has {} material(s)",
+                q.material,
+                p.materials().len()
+            ),
+        )
+        .into());
+    }
     if !matches!(p.powder, Powder::Particles(_)) {
         spatial_order(&mut particles);
     }
     let n = particles.len();
     let radii: Vec<f64> = particles.iter().map(|q| q.radius).collect();
     let vs = solid_volume(&radii);
+    let mut solid_volumes = vec![0.0; p.materials().len()];
+    if let [v] = &mut solid_volumes[..] {
+        *v = vs;
+    } else {
+        for q in &particles {
+            solid_volumes[q.material as usize] += solid_volume(&[q.radius]);
+        }
+    }
     let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
     let mean_radius = radii.iter().sum::<f64>() / n as f64;
@@ -200,6 +266,7 @@ pub fn specimen(loaded: &LoadedPipeline) -> Result<Specimen, Error> {
         particles,
         walls,
         solid_volume: vs,
+        solid_volumes,
         r_min,
         r_max,
         mean_radius,

@@ -187,8 +187,9 @@ impl McapRecorder {
         positions: &[[f64; 3]],
         radii: &[f64],
         mean_stress: &[f64],
+        material: &[u16],
     ) -> Result<(), McapError> {
-        let data = pointcloud2_cdr(time, positions, radii, mean_stress);
+        let data = pointcloud2_cdr(time, positions, radii, mean_stress, material);
         self.write(self.particles, time, &data)
     }
 
@@ -240,6 +241,7 @@ pub fn pointcloud2_cdr(
     positions: &[[f64; 3]],
     radii: &[f64],
     mean_stress: &[f64],
+    material: &[u16],
 ) -> Vec<u8> {
     let n = positions.len();
     let mut c = Cdr::new();
@@ -249,12 +251,20 @@ pub fn pointcloud2_cdr(
     c.string("specimen");
     c.u32(1); // height
     c.u32(n as u32); // width
-    let fields = ["x", "y", "z", "radius", "mean_stress"];
+    // FLOAT32 (7) but for the material id, UINT32 (6)
+    let fields = [
+        ("x", 7),
+        ("y", 7),
+        ("z", 7),
+        ("radius", 7),
+        ("mean_stress", 7),
+        ("material", 6),
+    ];
     c.u32(fields.len() as u32);
-    for (k, name) in fields.iter().enumerate() {
+    for (k, (name, datatype)) in fields.iter().enumerate() {
         c.string(name);
         c.u32(4 * k as u32);
-        c.u8(7); // FLOAT32
+        c.u8(*datatype);
         c.u32(1);
     }
     c.u8(0); // is_bigendian
@@ -267,6 +277,8 @@ pub fn pointcloud2_cdr(
         for v in [p[0], p[1], p[2], radii[k], mean_stress[k]] {
             c.0.extend_from_slice(&(v as f32).to_le_bytes());
         }
+        let m = material.get(k).copied().unwrap_or(0);
+        c.0.extend_from_slice(&u32::from(m).to_le_bytes());
     }
     c.u8(1); // is_dense
     c.0
@@ -283,6 +295,7 @@ mod tests {
             &[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]],
             &[0.5, 0.25],
             &[-1.0, -2.0],
+            &[0, 3],
         );
         // header: encapsulation, sec, nanosec
         assert_eq!(&data[..4], &[0, 1, 0, 0]);
@@ -291,11 +304,15 @@ mod tests {
             u32::from_le_bytes(data[8..12].try_into().unwrap()),
             500_000_000
         );
-        // the last point's mean stress is the last float before is_dense
+        // the last point's mean stress and material id end the data before is_dense
         let end = data.len() - 1;
         assert_eq!(
-            f32::from_le_bytes(data[end - 4..end].try_into().unwrap()),
+            f32::from_le_bytes(data[end - 8..end - 4].try_into().unwrap()),
             -2.0
+        );
+        assert_eq!(
+            u32::from_le_bytes(data[end - 4..end].try_into().unwrap()),
+            3
         );
         assert_eq!(data[end], 1);
     }
@@ -307,7 +324,7 @@ mod tests {
         r.phase("compaction", 0.0, 0).unwrap();
         r.process(0.0, &serde_json::json!({"time": 0.0, "step": 0}))
             .unwrap();
-        r.particles(0.0, &[[0.0; 3]], &[1.0], &[0.0]).unwrap();
+        r.particles(0.0, &[[0.0; 3]], &[1.0], &[0.0], &[0]).unwrap();
         r.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let topics: Vec<String> = mcap::MessageStream::new(&bytes)

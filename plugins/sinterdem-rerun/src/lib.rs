@@ -135,6 +135,7 @@ impl RerunRecorder {
         positions: &[[f64; 3]],
         radii: &[f64],
         mean_stress: &[f64],
+        material: &[u16],
     ) -> Result<(), Error> {
         let pts = positions
             .iter()
@@ -147,7 +148,9 @@ impl RerunRecorder {
             "specimen/particles",
             &rerun::Points3D::new(pts)
                 .with_radii(radii.iter().map(|&r| r as f32))
-                .with_colors(colours),
+                .with_colors(colours)
+                // the material id as the class (the viewer's selection panel shows it)
+                .with_class_ids(material.iter().copied()),
         )?)
     }
 
