@@ -20,7 +20,8 @@
 //! it); particle snapshots taken before the checkpoint stay in the first run's recordings.
 //!
 //! The pipeline may differ from the one that wrote the checkpoint only in its `record` block;
-//! anything else is refused (the state would not belong to it).
+//! anything else is refused (the state would not belong to it). The particles' material ids are
+//! the pipeline's powder's, made again with it.
 
 use crate::components::*;
 use crate::config::{Pipeline, Record};

@@ -848,7 +848,7 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
     }
     positive("initial_temperature", p.initial_temperature)?;
     non_negative("initial_pressure", p.initial_pressure)?;
-    if p.material.is_some() == !p.materials.is_empty() {
+    if p.material.is_some() != p.materials.is_empty() {
         return Err(err(
             if p.material.is_some() {
                 "materials"
