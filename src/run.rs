@@ -127,21 +127,36 @@ pub fn run_pipeline_partial(
     interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
     progress: &mut dyn Progress,
 ) -> (RunSummary, Option<Error>) {
-    let mut sim = match Simulation::new(loaded) {
+    let sim = match Simulation::new(loaded) {
         Ok(s) => s,
         Err(e) => return (RunSummary::default(), Some(e)),
     };
+    let (_, summary, error) = run_simulation(sim, opts, interrupt, progress);
+    (summary, error)
+}
+
+/// [`run_pipeline_partial`] of a simulation the caller built and may have extended (a recorder
+/// or a measurement of its own, [`Simulation::add_plugins`]): the pipeline's recorders are
+/// added, the run goes as `sinterdem run`'s, the report is written, and the simulation comes
+/// back with its end state.
+pub fn run_simulation(
+    mut sim: Simulation,
+    opts: &RunOptions,
+    interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
+    progress: &mut dyn Progress,
+) -> (Simulation, RunSummary, Option<Error>) {
+    let loaded = sim.loaded().clone();
     sim.set_execution(opts.execution);
     if let Some(from) = &opts.resume
         && let Err(e) = crate::checkpoint::read(from).and_then(|ck| sim.restore(ck, from))
     {
-        return (RunSummary::default(), Some(e.into()));
+        return (sim, RunSummary::default(), Some(e.into()));
     }
     if let Err(e) = add_recorders(&mut sim, &opts.out_dir) {
-        return (RunSummary::default(), Some(e));
+        return (sim, RunSummary::default(), Some(e));
     }
     sim.interrupt = interrupt;
-    sim.checkpoint_path = Some(checkpoint_path(loaded, &opts.out_dir));
+    sim.checkpoint_path = Some(checkpoint_path(&loaded, &opts.out_dir));
     let (summary, error) = match sim.run(progress) {
         Ok(s) => (s, None),
         Err(e) => (sim.summary.clone(), Some(e)),
@@ -157,7 +172,7 @@ pub fn run_pipeline_partial(
     let msg = error.as_ref().map(|e| e.to_string());
     if let Err(e) = crate::report::write_report(
         &opts.out_dir,
-        loaded,
+        &loaded,
         n,
         &sim.plans,
         &summary,
@@ -166,7 +181,7 @@ pub fn run_pipeline_partial(
     ) {
         eprintln!("warning: the report was not written: {e}");
     }
-    (summary, error)
+    (sim, summary, error)
 }
 
 /// The per-phase summary table.
