@@ -483,6 +483,94 @@ pub fn vary(
     Ok(out)
 }
 
+/// The seed-to-seed spread of a `--vary` study: the variant `path = value` run with each of
+/// `seeds`, and each run's errors ([`errors`]) against the first seed's. A granular packing is
+/// chaotic, so two seeds differ by more than the discretisation does below some setting: an
+/// error under this floor is noise, not a measurable difference.
+#[derive(Debug, Clone)]
+pub struct SeedSpread {
+    /// The varied path's value the seeds ran at.
+    pub value: String,
+    /// The seeds; the first is the reference.
+    pub seeds: Vec<u64>,
+    /// (density, axial, radial) errors of each later seed against the first.
+    pub errors: Vec<(f64, f64, f64)>,
+}
+
+impl SeedSpread {
+    /// The largest error of each kind over the seeds: the floor.
+    pub fn floor(&self) -> (f64, f64, f64) {
+        self.errors.iter().fold((0.0, 0.0, 0.0), |a, e| {
+            (a.0.max(e.0), a.1.max(e.1), a.2.max(e.2))
+        })
+    }
+
+    /// The lines printed below the table: the floor, and which variants' errors lie under it.
+    pub fn report(&self, path: &str, results: &[VariantResult]) -> String {
+        let (d, a, r) = self.floor();
+        let mut s = format!(
+            "seed-to-seed spread ({path}={}, seeds {:?}, largest against seed {}): density {d:.2e}, axial {:.3}%, radial {:.3}%\n",
+            self.value,
+            self.seeds,
+            self.seeds[0],
+            100.0 * a,
+            100.0 * r
+        );
+        let under = |f: &dyn Fn(&VariantResult) -> f64, floor: f64| -> String {
+            let v: Vec<&str> = results
+                .iter()
+                .filter(|x| x.failure.is_none() && f(x) > 0.0 && f(x) <= floor)
+                .map(|x| x.value.as_str())
+                .collect();
+            if v.is_empty() {
+                "none".into()
+            } else {
+                v.join(", ")
+            }
+        };
+        let _ = writeln!(
+            s,
+            "errors below the spread (not distinguishable from another packing): density: {}; axial: {}; radial: {}",
+            under(&|x| x.density_error, d),
+            under(&|x| x.axial_error, a),
+            under(&|x| x.radial_error, r)
+        );
+        s
+    }
+}
+
+/// Run `path = value` for every seed of `seeds` (at least two) and measure their spread.
+pub fn seed_spread(
+    loaded: &LoadedPipeline,
+    path: &str,
+    value: &str,
+    seeds: &[u64],
+    execution: Execution,
+    progress: &mut dyn FnMut(&str),
+) -> Result<SeedSpread, Error> {
+    let mut runs = Vec::with_capacity(seeds.len());
+    for seed in seeds {
+        progress(&format!("running {path}={value} with seed {seed}"));
+        let overrides = vec![
+            format!("{path}={value}"),
+            format!("seed={seed}"),
+            "record.csv=false".to_string(),
+            "record.mcap=false".to_string(),
+            "record.rerun=false".to_string(),
+        ];
+        let variant = parse_pipeline(&loaded.source, &loaded.path, &overrides)?;
+        let mut sim = Simulation::new(&variant)?;
+        sim.set_execution(execution);
+        runs.push(sim.run(&mut ())?.samples);
+    }
+    let errors = runs[1..].iter().map(|r| errors(r, &runs[0])).collect();
+    Ok(SeedSpread {
+        value: value.to_string(),
+        seeds: seeds.to_vec(),
+        errors,
+    })
+}
+
 /// The table `sinterdem bench --vary` prints; the pipeline's own value (`default`) is marked
 /// with a `*`.
 pub fn table(path: &str, results: &[VariantResult], default: Option<&str>) -> String {

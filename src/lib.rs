@@ -23,6 +23,7 @@ pub mod components;
 pub mod config;
 pub mod contact;
 pub mod container;
+pub mod ensemble;
 pub mod error;
 pub mod fit;
 pub mod forces;

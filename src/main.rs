@@ -109,6 +109,11 @@ enum Command {
         /// Output directory for the CSV and the plot of a `--vary` run.
         #[arg(long, default_value = "recordings")]
         out: PathBuf,
+        /// With `--vary`: also run the pipeline's own value (else the costliest) with each of
+        /// these seeds (A..B or A,B,C; at least two) and report the seed-to-seed spread beside
+        /// the variants' errors.
+        #[arg(long, value_parser = sinterdem::ensemble::parse_seeds, requires = "vary")]
+        seeds: Option<std::vec::Vec<u64>>,
     },
     /// Fit one or two parameters to a measured density curve (columns time, relative_density):
     /// writes OUT/NAME_fitted.ron and a plot of the measured against the simulated curve.
@@ -128,6 +133,26 @@ enum Command {
         /// Iterations of the simplex search at most.
         #[arg(long, default_value_t = 40)]
         max_iterations: u64,
+        /// Output directory.
+        #[arg(long, default_value = "recordings")]
+        out: PathBuf,
+    },
+    /// Run a pipeline for several seeds side by side and summarise the seed-to-seed spread:
+    /// OUT/NAME_ensemble.csv (mean, min, max, standard deviation of density and stresses) and
+    /// the band plots OUT/NAME_ensemble.{png,svg}; each seed's recordings in
+    /// OUT/NAME_ensemble/seed_K/.
+    Ensemble {
+        /// Pipeline file (RON; no FILE: the embedded NiAl pipeline).
+        file: Option<PathBuf>,
+        /// The seeds: A..B (inclusive) or A,B,C.
+        #[arg(long, value_parser = sinterdem::ensemble::parse_seeds)]
+        seeds: std::vec::Vec<u64>,
+        /// Seeds run at a time, one thread each (default: the machine's cores).
+        #[arg(long, value_parser = at_least_one::<usize>)]
+        jobs: Option<usize>,
+        /// Override a field: PATH=VALUE.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
         /// Output directory.
         #[arg(long, default_value = "recordings")]
         out: PathBuf,
@@ -439,6 +464,7 @@ fn command(cli: Cli) -> ExitCode {
             steps,
             set,
             out,
+            seeds,
         } => (|| {
             let loaded = load(&file, &set)?;
             match vary {
@@ -567,6 +593,27 @@ fn command(cli: Cli) -> ExitCode {
                         })?;
                     let default = sinterdem::ron_edit::value_at(&loaded.source, path);
                     print!("{}", sinterdem::bench::table(path, &results, default));
+                    if let Some(seeds) = seeds.filter(|s| s.len() >= 2) {
+                        // the pipeline's own value when it is a variant, else the costliest
+                        let own = results
+                            .iter()
+                            .find(|r| sinterdem::bench::is_default(&r.value, default));
+                        let costliest = results
+                            .iter()
+                            .filter(|r| r.failure.is_none())
+                            .max_by(|a, b| a.particle_steps.total_cmp(&b.particle_steps));
+                        if let Some(at) = own.or(costliest) {
+                            let spread = sinterdem::bench::seed_spread(
+                                &loaded,
+                                path,
+                                &at.value,
+                                &seeds,
+                                execution,
+                                &mut |m| eprintln!("{m}"),
+                            )?;
+                            print!("{}", spread.report(path, &results));
+                        }
+                    }
                     let files = sinterdem::bench::write(
                         &out,
                         &loaded.pipeline.name,
@@ -587,6 +634,43 @@ fn command(cli: Cli) -> ExitCode {
         Command::Check { file, set } => (|| {
             let loaded = load(&file, &set)?;
             print!("{}", check_report(&loaded, execution)?);
+            Ok(())
+        })(),
+        Command::Ensemble {
+            file,
+            seeds,
+            jobs,
+            set,
+            out,
+        } => (|| {
+            let loaded = load(&file, &set)?;
+            let jobs = jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+            });
+            println!(
+                "{}: {} seeds, {jobs} at a time",
+                loaded.pipeline.name,
+                seeds.len()
+            );
+            let e =
+                sinterdem::ensemble::run(&loaded, &seeds, jobs, &out, &|seed, err| match err {
+                    None => println!("seed {seed}: done"),
+                    Some(e) => println!("seed {seed}: failed: {e}"),
+                })?;
+            print!("{}", sinterdem::ensemble::table(&e));
+            let files =
+                sinterdem::ensemble::write(&e, &loaded.pipeline.name, &out).map_err(|e| {
+                    sinterdem::error::InputError::new(
+                        &out,
+                        0,
+                        0,
+                        "--out",
+                        format!("cannot write: {e}"),
+                    )
+                })?;
+            for f in files {
+                println!("wrote {}", f.display());
+            }
             Ok(())
         })(),
     };

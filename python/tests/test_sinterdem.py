@@ -94,8 +94,11 @@ def test_a_blow_up_raises_run_error(tmp_path):
 
 
 def test_ctrl_c_stops_a_run_with_keyboard_interrupt_and_closes_the_recordings(tmp_path):
+    # a shell that starts a job in the background has it ignore SIGINT, and Python then keeps
+    # ignoring it: the child restores Python's own handler, as an interactive session has it
     script = f"""
-import sinterdem, sys
+import signal, sinterdem, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)
 p = sinterdem.Pipeline.load({str(SMALL)!r}).set("phases.1.duration", 2000.0)
 try:
     p.run(out={str(tmp_path)!r}, progress=False)
