@@ -69,6 +69,26 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
 ];
+/// Rows of the strip of phase names above a chart with phases.
+const LABEL_ROWS: i32 = 2;
+
+/// The row and left edge (px) of each label `(start, width)`, in order: the first row where it
+/// clears the labels before it by 6 px, else the last row, pushed right of its last label.
+fn place_labels(labels: &[(i32, i32)]) -> Vec<(usize, i32)> {
+    let mut row_end = [i32::MIN / 2; LABEL_ROWS as usize];
+    labels
+        .iter()
+        .map(|&(x, w)| {
+            let row = row_end
+                .iter()
+                .position(|&e| x >= e + 6)
+                .unwrap_or(LABEL_ROWS as usize - 1);
+            let x = x.max(row_end[row] + 6);
+            row_end[row] = x + w;
+            (row, x)
+        })
+        .collect()
+}
 const BAND_COLOURS: [RGBColor; 2] = [RGBColor(230, 230, 240), RGBColor(245, 245, 250)];
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -88,9 +108,11 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// The corner of the plot with the fewest points (and, in the lower corners, mark labels) for
-/// the legend: a box of 35 % of the width and 30 % of the height each. Ties go to the lower
-/// right, then the upper right, upper left, lower left.
+/// The place for the legend where the curves pass least: of the four corners, then the middles
+/// of the left and right sides and of the top and bottom, a box of 35 % of the width and 30 %
+/// of the height each, the one that the fewest curve points (each segment sampled, so that a
+/// curve of a few points counts where it runs) and, in the lower places, mark labels fall in.
+/// Ties go to the lower right, then the upper right, upper left, lower left.
 fn emptiest_corner(
     chart: &Chart,
     (x0, x1): (f64, f64),
@@ -98,22 +120,44 @@ fn emptiest_corner(
 ) -> SeriesLabelPosition {
     use SeriesLabelPosition::*;
     let (wx, wy) = (0.35 * (x1 - x0), 0.30 * (y1 - y0));
-    let points = chart.series.iter().flat_map(|s| s.points.iter().copied());
-    let count = |right: bool, upper: bool| {
-        let in_x = |x: f64| if right { x > x1 - wx } else { x < x0 + wx };
-        let in_y = |y: f64| if upper { y > y1 - wy } else { y < y0 + wy };
-        let marks = if upper {
-            0
+    let mut points = Vec::new();
+    for s in &chart.series {
+        for w in s.points.windows(2) {
+            for k in 0..8 {
+                let f = k as f64 / 8.0;
+                points.push((
+                    w[0].0 + f * (w[1].0 - w[0].0),
+                    w[0].1 + f * (w[1].1 - w[0].1),
+                ));
+            }
+        }
+        points.extend(s.points.last().copied());
+    }
+    // x: 0 left, 1 middle, 2 right; y: 0 lower, 1 middle, 2 upper
+    let count = |hx: usize, vy: usize| {
+        let xs = [x0, 0.5 * (x0 + x1) - 0.5 * wx, x1 - wx][hx];
+        let ys = [y0, 0.5 * (y0 + y1) - 0.5 * wy, y1 - wy][vy];
+        let inside = |x: f64, y: f64| x >= xs && x <= xs + wx && y >= ys && y <= ys + wy;
+        let marks = if vy == 0 {
+            chart
+                .marks
+                .iter()
+                .filter(|m| m.x >= xs && m.x <= xs + wx)
+                .count()
         } else {
-            chart.marks.iter().filter(|m| in_x(m.x)).count()
+            0
         };
-        points.clone().filter(|&(x, y)| in_x(x) && in_y(y)).count() + marks
+        points.iter().filter(|&&(x, y)| inside(x, y)).count() + marks
     };
     [
-        (LowerRight, count(true, false)),
-        (UpperRight, count(true, true)),
-        (UpperLeft, count(false, true)),
-        (LowerLeft, count(false, false)),
+        (LowerRight, count(2, 0)),
+        (UpperRight, count(2, 2)),
+        (UpperLeft, count(0, 2)),
+        (LowerLeft, count(0, 0)),
+        (MiddleRight, count(2, 1)),
+        (MiddleLeft, count(0, 1)),
+        (UpperMiddle, count(1, 2)),
+        (LowerMiddle, count(1, 0)),
     ]
     .into_iter()
     .min_by_key(|&(_, n)| n)
@@ -139,13 +183,36 @@ pub fn draw<DB: DrawingBackend>(
             .iter()
             .flat_map(|s| s.points.iter().map(|p| p.1)),
     );
-    let mut c = ChartBuilder::on(area)
-        .caption(&chart.title, (FAMILY, 22))
+    let font: TextStyle = (FAMILY, 13).into_font().into();
+    let (_, label_h) = area.estimate_text_size("phase", &font).map_err(err)?;
+    let row_h = label_h as i32 + 4;
+    // the phases' names go in a strip above the plot, in as many rows as keep them apart
+    let strip = if chart.bands.is_empty() {
+        0
+    } else {
+        LABEL_ROWS * row_h + 2
+    };
+    let mut builder = ChartBuilder::on(area);
+    builder
         .margin(12)
         .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .y_label_area_size(70);
+    if strip == 0 {
+        builder.caption(&chart.title, (FAMILY, 22));
+    } else {
+        // the title at the top, the strip of phase names between it and the plot
+        let title: TextStyle = (FAMILY, 22).into_font().into();
+        let (tw, th) = area.estimate_text_size(&chart.title, &title).map_err(err)?;
+        let width = area.dim_in_pixel().0 as i32;
+        area.draw(&Text::new(
+            chart.title.clone(),
+            ((width - tw as i32) / 2, 8),
+            title,
+        ))
         .map_err(err)?;
+        builder.margin_top(16 + th as i32 + strip);
+    }
+    let mut c = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
     // the phases within the x range, clipped to it, with their index (for the alternation)
     let bands = || {
         chart
@@ -170,7 +237,6 @@ pub fn draw<DB: DrawingBackend>(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
-    let font: TextStyle = (FAMILY, 13).into_font().into();
     // the marks' labels just above the x axis, centred on their line but kept inside the plot
     let px = c.plotting_area().get_pixel_range().0;
     for m in &chart.marks {
@@ -212,16 +278,22 @@ pub fn draw<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
-    // the phases' names last, each on a light box, so that a curve along the top of the
-    // chart (the axial stress at the applied pressure) does not run through them
-    for (k, name, a, _) in bands() {
-        let y_text = y1 - 0.04 * (y1 - y0) - if k % 2 == 1 { 0.05 * (y1 - y0) } else { 0.0 };
-        let (w, h) = area.estimate_text_size(name, &font).map_err(err)?;
-        let (w, h) = (w as i32, h as i32);
-        c.draw_series(std::iter::once(
-            EmptyElement::at((a + 0.01 * (x1 - x0), y_text))
-                + Rectangle::new([(-2, -1), (w + 2, h + 1)], WHITE.mix(0.8).filled())
-                + Text::new(name.clone(), (0, 0), font.clone()),
+    // the phases' names in the strip above the plot, each at its phase's start, in the first
+    // row where it clears the names before it (the last row otherwise)
+    let base = area.get_base_pixel();
+    let top = c.backend_coord(&(x0, y1)).1;
+    let mut labels = Vec::new();
+    for (_, name, a, _) in bands() {
+        let (w, _) = area.estimate_text_size(name, &font).map_err(err)?;
+        labels.push((name, c.backend_coord(&(a, y1)).0 + 2, w as i32));
+    }
+    let spans: Vec<(i32, i32)> = labels.iter().map(|&(_, x, w)| (x, w)).collect();
+    for ((name, _, _), (row, x)) in labels.iter().zip(place_labels(&spans)) {
+        let y = top - strip + 1 + row as i32 * row_h;
+        area.draw(&Text::new(
+            (*name).clone(),
+            (x - base.0, y - base.1),
+            font.clone(),
         ))
         .map_err(err)?;
     }
@@ -397,121 +469,148 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
         (1, 1),
         (1000, 600),
     )?);
+    // the fields where the paper's figures look (the end of the sintering hold) and at the
+    // end of the run
+    let hold_end = samples
+        .iter()
+        .rposition(|s| s.phase == crate::phases::ProcessPhase::Sintering);
+    if let Some(k) = hold_end {
+        let at = "at the end of the hold";
+        files.extend(field_plots(
+            dir,
+            &format!("{name}_fields_sintering"),
+            &samples[k],
+            at,
+        )?);
+    }
     if let Some(last) = samples.last() {
-        let f = &last.fields;
-        if !f.layers.is_empty() {
-            let h = last.height.max(f64::MIN_POSITIVE);
-            let lz = |k: usize| (k as f64 + 0.5) / f.layers.len() as f64 * h * 1e6;
-            let mut charts = vec![
-                Chart {
-                    title: format!("Layer stresses at t = {:.1} min", last.time / 60.0),
-                    x_label: "height [µm]".into(),
-                    y_label: "stress [MPa]".into(),
-                    series: vec![
-                        Series {
-                            label: "σzz".into(),
-                            points: f
-                                .layers
-                                .iter()
-                                .enumerate()
-                                .map(|(k, c)| (lz(k), c.axial() * mpa))
-                                .collect(),
-                            colour: COLOURS[1],
-                        },
-                        Series {
-                            label: "σrr".into(),
-                            points: f
-                                .layers
-                                .iter()
-                                .enumerate()
-                                .map(|(k, c)| (lz(k), c.radial() * mpa))
-                                .collect(),
-                            colour: COLOURS[2],
-                        },
-                    ],
-                    bands: vec![],
-                    ..Default::default()
-                },
-                Chart {
-                    title: "Layer density".into(),
-                    x_label: "height [µm]".into(),
-                    y_label: "relative density [-]".into(),
-                    series: vec![Series {
-                        label: "density".into(),
+        files.extend(field_plots(
+            dir,
+            &format!("{name}_fields"),
+            last,
+            "at the end",
+        )?);
+    }
+    Ok(files)
+}
+
+/// The layer and ring fields of `last` (stresses and density; `when` says which instant, in the
+/// title) as `stem.png`/`.svg` in `dir`; nothing without fields.
+fn field_plots(dir: &Path, stem: &str, last: &Sample, when: &str) -> Result<Vec<PathBuf>, String> {
+    let mpa = 1e-6;
+    let f = &last.fields;
+    if !f.layers.is_empty() {
+        let h = last.height.max(f64::MIN_POSITIVE);
+        let lz = |k: usize| (k as f64 + 0.5) / f.layers.len() as f64 * h * 1e6;
+        let mut charts = vec![
+            Chart {
+                title: format!("Layer stresses {when}, t = {:.1} min", last.time / 60.0),
+                x_label: "height [µm]".into(),
+                y_label: "stress [MPa]".into(),
+                series: vec![
+                    Series {
+                        label: "σzz".into(),
                         points: f
                             .layers
                             .iter()
                             .enumerate()
-                            .map(|(k, c)| (lz(k), c.relative_density))
+                            .map(|(k, c)| (lz(k), c.axial() * mpa))
+                            .collect(),
+                        colour: COLOURS[1],
+                    },
+                    Series {
+                        label: "σrr".into(),
+                        points: f
+                            .layers
+                            .iter()
+                            .enumerate()
+                            .map(|(k, c)| (lz(k), c.radial() * mpa))
                             .collect(),
                         colour: COLOURS[2],
-                    }],
-                    bands: vec![],
-                    ..Default::default()
-                },
-            ];
-            if !f.rings.is_empty() {
-                // ring k spans r²/R² in [k/n, (k+1)/n]: plot at its mid-area radius
-                let n = f.rings.len() as f64;
-                let radius = (f.rings[0].volume * n / (std::f64::consts::PI * h)).sqrt();
-                let rr = |k: usize| ((k as f64 + 0.5) / n).sqrt() * radius * 1e6;
-                charts.push(Chart {
-                    title: "Ring stresses".into(),
-                    x_label: "radius [µm]".into(),
-                    y_label: "stress [MPa]".into(),
-                    series: vec![
-                        Series {
-                            label: "σzz".into(),
-                            points: f
-                                .rings
-                                .iter()
-                                .enumerate()
-                                .map(|(k, c)| (rr(k), c.axial() * mpa))
-                                .collect(),
-                            colour: COLOURS[1],
-                        },
-                        Series {
-                            label: "σrr".into(),
-                            points: f
-                                .rings
-                                .iter()
-                                .enumerate()
-                                .map(|(k, c)| (rr(k), c.radial() * mpa))
-                                .collect(),
-                            colour: COLOURS[2],
-                        },
-                    ],
-                    bands: vec![],
-                    ..Default::default()
-                });
-                charts.push(Chart {
-                    title: "Ring density".into(),
-                    x_label: "radius [µm]".into(),
-                    y_label: "relative density [-]".into(),
-                    series: vec![Series {
-                        label: "density".into(),
+                    },
+                ],
+                bands: vec![],
+                ..Default::default()
+            },
+            Chart {
+                title: "Layer density".into(),
+                x_label: "height [µm]".into(),
+                y_label: "relative density [-]".into(),
+                series: vec![Series {
+                    label: "density".into(),
+                    points: f
+                        .layers
+                        .iter()
+                        .enumerate()
+                        .map(|(k, c)| (lz(k), c.relative_density))
+                        .collect(),
+                    colour: COLOURS[2],
+                }],
+                bands: vec![],
+                ..Default::default()
+            },
+        ];
+        if !f.rings.is_empty() {
+            // ring k spans r²/R² in [k/n, (k+1)/n]: plot at its mid-area radius
+            let n = f.rings.len() as f64;
+            let radius = (f.rings[0].volume * n / (std::f64::consts::PI * h)).sqrt();
+            let rr = |k: usize| ((k as f64 + 0.5) / n).sqrt() * radius * 1e6;
+            charts.push(Chart {
+                title: "Ring stresses".into(),
+                x_label: "radius [µm]".into(),
+                y_label: "stress [MPa]".into(),
+                series: vec![
+                    Series {
+                        label: "σzz".into(),
                         points: f
                             .rings
                             .iter()
                             .enumerate()
-                            .map(|(k, c)| (rr(k), c.relative_density))
+                            .map(|(k, c)| (rr(k), c.axial() * mpa))
+                            .collect(),
+                        colour: COLOURS[1],
+                    },
+                    Series {
+                        label: "σrr".into(),
+                        points: f
+                            .rings
+                            .iter()
+                            .enumerate()
+                            .map(|(k, c)| (rr(k), c.radial() * mpa))
                             .collect(),
                         colour: COLOURS[2],
-                    }],
-                    bands: vec![],
-                    ..Default::default()
-                });
-            }
-            let rows = charts.len().div_ceil(2);
-            files.extend(write_figure(
-                &dir.join(format!("{name}_fields")),
-                &charts,
-                (rows, 2),
-                (1200, 450 * rows as u32),
-            )?);
+                    },
+                ],
+                bands: vec![],
+                ..Default::default()
+            });
+            charts.push(Chart {
+                title: "Ring density".into(),
+                x_label: "radius [µm]".into(),
+                y_label: "relative density [-]".into(),
+                series: vec![Series {
+                    label: "density".into(),
+                    points: f
+                        .rings
+                        .iter()
+                        .enumerate()
+                        .map(|(k, c)| (rr(k), c.relative_density))
+                        .collect(),
+                    colour: COLOURS[2],
+                }],
+                bands: vec![],
+                ..Default::default()
+            });
         }
+        let rows = charts.len().div_ceil(2);
+        return write_figure(
+            &dir.join(stem),
+            &charts,
+            (rows, 2),
+            (1200, 450 * rows as u32),
+        );
     }
-    Ok(files)
+    Ok(Vec::new())
 }
 
 /// The run's plots as a recorder plugin: it keeps every sample and writes the plots when the
@@ -567,5 +666,27 @@ fn plot_tick(
             }
         }
         _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phase_names_of_short_phases_go_to_another_row_and_never_overlap() {
+        // compaction and heating a few pixels apart, then three close together
+        let spans = [(0, 70), (8, 50), (300, 60), (310, 40), (315, 40)];
+        let placed = place_labels(&spans);
+        assert_eq!(placed[0], (0, 0));
+        assert_eq!(placed[1].0, 1);
+        assert_eq!(placed[2].0, 0);
+        for a in 0..spans.len() {
+            for b in a + 1..spans.len() {
+                let ((ra, xa), (rb, xb)) = (placed[a], placed[b]);
+                let apart = xa + spans[a].1 <= xb || xb + spans[b].1 <= xa;
+                assert!(ra != rb || apart, "{a} and {b} overlap: {placed:?}");
+            }
+        }
     }
 }

@@ -57,3 +57,23 @@ fn plots_false_turns_the_plots_off() {
     assert!(!out.join("small_die_axial.png").exists());
     assert!(out.join("small_die.md").exists());
 }
+
+#[test]
+fn a_run_with_a_sintering_hold_draws_the_fields_at_the_end_of_the_hold_too() {
+    let out = common::run_into(
+        "report-hold",
+        "small_hot_press.ron",
+        &[
+            "phases.2.duration=20.0",
+            "phases.3.duration=20.0",
+            "phases.4.duration=0.0",
+            "phases.5.duration=0.0",
+        ],
+    );
+    let hold = std::fs::read_to_string(out.join("small_hot_press_fields_sintering.svg")).unwrap();
+    assert!(hold.contains("at the end of the hold"), "the title says when");
+    assert!(out.join("small_hot_press_fields.png").is_file());
+    // a run without a hold has no such plot
+    let cold = run("no-hold", &[]);
+    assert!(!cold.join("small_die_fields_sintering.png").exists());
+}
