@@ -71,7 +71,10 @@ fn a_run_with_a_sintering_hold_draws_the_fields_at_the_end_of_the_hold_too() {
         ],
     );
     let hold = std::fs::read_to_string(out.join("small_hot_press_fields_sintering.svg")).unwrap();
-    assert!(hold.contains("at the end of the hold"), "the title says when");
+    assert!(
+        hold.contains("at the end of the hold"),
+        "the title says when"
+    );
     assert!(out.join("small_hot_press_fields.png").is_file());
     // a run without a hold has no such plot
     let cold = run("no-hold", &[]);

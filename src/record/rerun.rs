@@ -26,13 +26,10 @@ impl RerunSink {
         reference_stress: f64,
         die_radius: Option<f64>,
     ) -> io::Result<Self> {
-        let rec = RerunRecorder::create(
-            path,
-            &format!("sinterdem/{name}"),
-            reference_stress,
-            die_radius,
-        )
-        .map_err(io_err)?;
+        // one application id for every run, so that one blueprint (`sinterdem.rbl`) lays out
+        // any recording
+        let rec = RerunRecorder::create(path, "sinterdem", name, reference_stress, die_radius)
+            .map_err(io_err)?;
         Ok(RerunSink {
             inner: Some(rec),
             die_logged: false,

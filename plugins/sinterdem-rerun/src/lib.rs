@@ -5,6 +5,7 @@
 //!
 //! | entity | archetype | content |
 //! |---|---|---|
+//! | `specimen` | Transform3D (static) | a scale of 10⁶: the scene is drawn in µm |
 //! | `specimen/particles` | Points3D | centres (m), radii (m), colour by particle mean stress |
 //! | `specimen/die` | Cylinders3D (static) | the die wall, wireframe |
 //! | `specimen/punch` | Cylinders3D | the top punch at its current height |
@@ -56,18 +57,25 @@ pub fn stress_colour(sigma: f64, reference: f64) -> [u8; 4] {
 }
 
 impl RerunRecorder {
-    /// Create the file `path`; `reference_stress` (Pa) scales the particle colours; a die of
-    /// `die_radius` (m) is drawn if given.
+    /// Create the file `path` of the recording `name` under the application id `application`
+    /// (a blueprint of that id lays it out); `reference_stress` (Pa) scales the particle
+    /// colours; a die of `die_radius` (m) is drawn if given.
     pub fn create(
         path: &Path,
         application: &str,
+        name: &str,
         reference_stress: f64,
         die_radius: Option<f64>,
     ) -> Result<Self, Error> {
         let app = rerun::ApplicationId::try_from(application.to_string())
             .map_err(|e| format!("application id: {e:?}"))?;
-        let rec = RecordingStreamBuilder::new(app).save(path)?;
+        let rec = RecordingStreamBuilder::new(app)
+            .recording_name(name)
+            .save(path)?;
         rec.set_log_time_enabled(false);
+        // the specimen drawn in micrometres (its data stays in metres): a scene some 200 µm
+        // across is then of the size the viewer's camera and clipping planes expect
+        rec.log_static("specimen", &rerun::Transform3D::from_scale(1.0e6_f32))?;
         Ok(RerunRecorder {
             rec,
             reference_stress: reference_stress.max(1.0),
