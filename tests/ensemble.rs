@@ -50,34 +50,34 @@ fn each_seed_of_an_ensemble_is_the_run_of_that_seed_and_the_spread_brackets_the_
     assert_eq!(e.samples.len(), timed);
 }
 
-#[test]
-fn the_ensemble_command_writes_the_spread_csv_and_prints_the_phase_table() {
-    let out = Scratch::new("ensemble-cli");
+/// `sinterdem COMMAND small_die.ron ARGS… --out OUT` with the short phases; its stdout (the
+/// command must succeed).
+fn short_small_die(command: &str, args: &[&str], out: &std::path::Path) -> String {
     let pipeline = project("tests/pipelines/small_die.ron");
-    let mut args = vec![
-        "ensemble".to_string(),
-        pipeline.display().to_string(),
-        "--seeds".into(),
-        "1..2".into(),
-        "--jobs".into(),
-        "2".into(),
-        "--out".into(),
-        out.display().to_string(),
-    ];
+    let mut all = vec![command.to_string(), pipeline.display().to_string()];
+    all.extend(args.iter().map(|a| a.to_string()));
+    all.extend(["--out".to_string(), out.display().to_string()]);
     for s in SHORT {
-        args.push("--set".into());
-        args.push(s.into());
+        all.extend(["--set".to_string(), s.to_string()]);
     }
     let run = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
-        .args(&args)
+        .args(&all)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     assert!(
         run.status.success(),
         "{stdout}{}",
         String::from_utf8_lossy(&run.stderr)
     );
+    stdout
+}
+
+#[test]
+fn the_ensemble_command_writes_the_spread_csv_and_prints_the_phase_table() {
+    let out = Scratch::new("ensemble-cli");
+    let pipeline = project("tests/pipelines/small_die.ron");
+    let stdout = short_small_die("ensemble", &["--seeds", "1..2", "--jobs", "2"], &out);
     assert!(
         stdout.contains("2 seeds; at the end of each phase"),
         "{stdout}"
@@ -109,30 +109,15 @@ fn the_ensemble_command_writes_the_spread_csv_and_prints_the_phase_table() {
 #[test]
 fn bench_vary_with_seeds_reports_the_seed_to_seed_spread_beside_the_errors() {
     let out = Scratch::new("bench-seeds");
-    let pipeline = project("tests/pipelines/small_die.ron");
-    let mut args = vec![
-        "bench".to_string(),
-        pipeline.display().to_string(),
-        "--vary".into(),
-        "integrator.mass_scaling=1.0e12,3.0e12".into(),
-        "--seeds".into(),
-        "7,8".into(),
-        "--out".into(),
-        out.display().to_string(),
-    ];
-    for s in SHORT {
-        args.push("--set".into());
-        args.push(s.into());
-    }
-    let run = Command::new(env!("CARGO_BIN_EXE_sinterdem"))
-        .args(&args)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        run.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&run.stderr)
+    let stdout = short_small_die(
+        "bench",
+        &[
+            "--vary",
+            "integrator.mass_scaling=1.0e12,3.0e12",
+            "--seeds",
+            "7,8",
+        ],
+        &out,
     );
     // the pipeline's own mass scaling (1.0e12) with its seed 7 and with seed 8
     let line = stdout
