@@ -96,7 +96,7 @@ class Pipeline:
     @property
     def name(self) -> str:
         """The run's name (the stem of its recordings)."""
-        return self.check()["name"]
+        return _native.pipeline_name(self.path, self.overrides)
 
     def run(self, out: Optional[os.PathLike | str] = None, threads: int = 1,
             progress: bool = True) -> "Run":
@@ -174,7 +174,7 @@ class Run:
         self.phases: List[Dict[str, Any]] = list(raw["phases"])
         self._snapshots = [Particles._from(s) for s in raw["snapshots"]]
         self._final = Particles._from(raw["final"])
-        name = pipeline.check()["name"]
+        name = raw["name"]
         self.csv = out / f"{name}.csv"
         #: the process series: a dict of arrays keyed by the CSV's columns
         self.process: Dict[str, np.ndarray] = read_process_csv(self.csv)

@@ -68,6 +68,12 @@ fn pipeline_text(path: &str, overrides: Vec<String>) -> PyResult<String> {
     Ok(load(path, overrides)?.source.to_string())
 }
 
+/// The pipeline's name (the stem of its recordings), without building the run.
+#[pyfunction]
+fn pipeline_name(path: &str, overrides: Vec<String>) -> PyResult<String> {
+    Ok(load(path, overrides)?.pipeline.name)
+}
+
 /// The resolved run, as `sinterdem check` prints it: name, particles, materials, and per phase
 /// its time step, critical and stable steps, mass scaling, duration and steps.
 #[pyfunction]
@@ -255,6 +261,7 @@ fn run<'py>(
     progress: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let loaded = load(path, overrides)?;
+    let name = loaded.pipeline.name.clone();
     let interrupt = Arc::new(AtomicUsize::new(0));
     let flag = Arc::clone(&interrupt);
     let opts = sinterdem::run::RunOptions {
@@ -301,6 +308,7 @@ fn run<'py>(
         return Err(to_py(e));
     }
     let d = PyDict::new(py);
+    d.set_item("name", name)?;
     d.set_item("out", out.display().to_string())?;
     let phases = PyList::empty(py);
     for p in &outcome.phases {
@@ -336,6 +344,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", m.py().get_type::<InputError>())?;
     m.add("RunError", m.py().get_type::<RunError>())?;
     m.add_function(wrap_pyfunction!(pipeline_text, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline_name, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     Ok(())

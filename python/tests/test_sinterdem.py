@@ -158,3 +158,10 @@ def test_a_sweep_on_a_dask_local_cluster_gives_the_clis_bits(tmp_path):
     sinterdem.plot_ensemble(frame, path=png)
     assert png.stat().st_size > 10_000
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_pipeline_names_its_run_and_mixed_materials_take_their_index_paths():
+    mixed = sinterdem.Pipeline.load(ROOT / "tests" / "pipelines" / "small_mixture.ron")
+    assert mixed.name == "small_mixture"
+    assert mixed.check()["materials"] == ["NiAl", "Al2O3"]
+    assert "friction: 0.25" in mixed.set("materials.1.friction", 0.25).to_ron()
