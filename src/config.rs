@@ -181,6 +181,12 @@ pub struct Material {
     /// law does); needs `youngs_modulus` and `poisson_ratio`. Default false.
     #[serde(default)]
     pub hertzian_sintering: bool,
+    /// A neck stays a solid bridge when the temperature falls below the onset: every touching
+    /// neck becomes an elastic bond at its force, the driving force taken into its rest overlap
+    /// (`crate::contact::bonding`). Default false (the paper's model: the driving force stops
+    /// and a neck holds no tension).
+    #[serde(default)]
+    pub bond_on_cooling: bool,
     /// Young's modulus E of the particles, Pa (for `contact: "hertz_mindlin"`).
     #[serde(default)]
     pub youngs_modulus: Option<f64>,

@@ -230,7 +230,12 @@ impl Plugin for StepPlugin {
         app.add_systems(
             PhysicsStep,
             (
-                (update_profiles, gather_bodies, crate::thermal::expand)
+                (
+                    update_profiles,
+                    gather_bodies,
+                    crate::thermal::expand,
+                    crate::contact::bonding::bond_necks_on_cooling.run_if(advancing),
+                )
                     .chain()
                     .in_set(StepSet::Prepare),
                 update_neighbours.in_set(StepSet::Neighbours),
@@ -1067,11 +1072,15 @@ fn measure(
         Walls::Periodic(p) => stresses(p, &bodies, &contacts, walls_measured, s, k),
         _ => stresses(&FreeSpace, &bodies, &contacts, walls_measured, s, k),
     };
+    // without a die or a box the specimen is the particles that touch another: a loose
+    // particle that left a free compact (none damps it under mass scaling) is not part of it
+    let free = matches!(&*walls, Walls::Floor(_) | Walls::Open);
+    let body = free.then_some(&res.contact_count[..]);
     let axis = match &*walls {
         Walls::Die(_) => (0.0, 0.0),
-        _ => crate::measure::centroid_axis(&bodies),
+        _ => crate::measure::centroid_axis(&bodies, body),
     };
-    let (specimen_height, specimen_diameter) = crate::measure::specimen_extent(&bodies, axis);
+    let (specimen_height, specimen_diameter) = crate::measure::specimen_extent(&bodies, axis, body);
     // in a die, the powder between the punches — or, in a pressed phase where it has left the
     // bottom punch by more than a tenth of the smallest radius (a pair kicked off it by a
     // compressed neck), between its own lowest point and the top punch: a floating specimen does
@@ -1108,6 +1117,13 @@ fn measure(
                 * specimen_height;
             if v > 0.0 { v } else { info.solid_volume }
         });
+    // the particles' volume at this temperature (their masses do not change): of the compact's
+    // particles (rattlers inside included) where the volume is the compact's own extent
+    let from_extent = die_span.is_none() && walls.volume().is_none();
+    let solid = match body.filter(|c| from_extent && c.iter().any(|&n| n > 0)) {
+        Some(c) => crate::measure::compact_solid_volume(&bodies, axis, c),
+        None => expansion.solid_volume(&info.solid_volumes, process.temperature),
+    };
     for (idx, mut ps) in &mut q {
         ps.0 = res.particle[idx.0 as usize];
     }
@@ -1146,8 +1162,7 @@ fn measure(
         pressure: process.pressure,
         punch_stress,
         height,
-        // the particles' volume at this temperature (their masses do not change)
-        relative_density: expansion.solid_volume(&info.solid_volumes, process.temperature) / volume,
+        relative_density: solid / volume,
         stress,
         stress_by_particles: res.particle_sum / volume,
         principal_stress: principal_values(&stress),

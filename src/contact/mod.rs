@@ -80,6 +80,7 @@
 //! * A contact that forms at or above the onset starts as a neck of its current overlap (its
 //!   Maxwell spring starts at `k_n u`).
 
+pub mod bonding;
 pub mod entities;
 pub mod friction;
 pub mod hertz_mindlin;
