@@ -354,55 +354,64 @@ pub fn stresses<S: Space>(
     }
 }
 
-/// The particles' extent: height `max(z + r) − min(z − r)` and diameter `2 max(ρ + r)`, ρ the
-/// distance from the vertical through `axis` (x, y), m; zeros without particles. With `body`
-/// (each particle's particle–particle contacts) only the particles that touch another count,
-/// when some do: a loose particle that has left a free compact is not part of it.
-pub fn specimen_extent(
-    bodies: &SolverBodies,
-    axis: (f64, f64),
-    body: Option<&[u32]>,
-) -> (f64, f64) {
-    if bodies.x.is_empty() {
-        return (0.0, 0.0);
-    }
-    let body = body.filter(|c| c.iter().any(|&n| n > 0));
-    let (mut lo, mut hi, mut reach) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-    for (k, (x, &r)) in bodies.x.iter().zip(&bodies.r).enumerate() {
-        if body.is_some_and(|c| c[k] == 0) {
-            continue;
-        }
-        lo = lo.min(x.z - r);
-        hi = hi.max(x.z + r);
-        let rho = ((x.x - axis.0).powi(2) + (x.y - axis.1).powi(2)).sqrt();
-        reach = reach.max(rho + r);
-    }
-    (hi - lo, 2.0 * reach)
+/// Where a specimen's particles reach: `max(z + r)`, `min(z − r)` and `max(ρ + r)`, ρ the
+/// distance from the vertical through the axis, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extent {
+    /// Lowest point, m.
+    pub lo: f64,
+    /// Highest point, m.
+    pub hi: f64,
+    /// Largest distance from the axis, m.
+    pub reach: f64,
 }
 
-/// The solid volume of a free compact, m³: of every particle whose centre lies within the extent
-/// of the particles that touch another ([`specimen_extent`] with `body`), so that rattlers
-/// inside count and particles that left do not. All particles' volume when none touches.
-pub fn compact_solid_volume(bodies: &SolverBodies, axis: (f64, f64), body: &[u32]) -> f64 {
-    let touching = |k: usize| body.get(k).is_some_and(|&n| n > 0);
-    let (mut lo, mut hi, mut reach) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-    let rho = |x: &Vec3| ((x.x - axis.0).powi(2) + (x.y - axis.1).powi(2)).sqrt();
-    for (k, (x, &r)) in bodies.x.iter().zip(&bodies.r).enumerate() {
-        if touching(k) {
+impl Extent {
+    /// The extent of the particles about the vertical through `axis` (x, y); with `body` (each
+    /// particle's particle–particle contacts, some of them non-zero) of the particles that touch
+    /// another only: a loose particle that has left a free compact is not part of it. Zeros
+    /// without particles.
+    pub fn of(bodies: &SolverBodies, axis: (f64, f64), body: Option<&[u32]>) -> Self {
+        let (mut lo, mut hi, mut reach) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+        for (k, (x, &r)) in bodies.x.iter().zip(&bodies.r).enumerate() {
+            if body.is_some_and(|c| c[k] == 0) {
+                continue;
+            }
             lo = lo.min(x.z - r);
             hi = hi.max(x.z + r);
-            reach = reach.max(rho(x) + r);
+            reach = reach.max(radial(x, axis) + r);
         }
+        if lo > hi {
+            return Extent {
+                lo: 0.0,
+                hi: 0.0,
+                reach: 0.0,
+            };
+        }
+        Extent { lo, hi, reach }
     }
-    // none touches: every particle
-    let all = body.iter().all(|&n| n == 0);
-    bodies
-        .x
-        .iter()
-        .zip(&bodies.r)
-        .filter(|(x, _)| all || (x.z >= lo && x.z <= hi && rho(x) <= reach))
-        .map(|(_, &r)| sphere_volume(r))
-        .sum()
+
+    /// Height `hi − lo` and diameter `2 reach`, m.
+    pub fn size(&self) -> (f64, f64) {
+        (self.hi - self.lo, 2.0 * self.reach)
+    }
+
+    /// The solid volume of the particles whose centres lie within the extent (the rattlers
+    /// inside a compact count, particles that left it do not), m³.
+    pub fn solid_volume(&self, bodies: &SolverBodies, axis: (f64, f64)) -> f64 {
+        bodies
+            .x
+            .iter()
+            .zip(&bodies.r)
+            .filter(|(x, _)| x.z >= self.lo && x.z <= self.hi && radial(x, axis) <= self.reach)
+            .map(|(_, &r)| sphere_volume(r))
+            .sum()
+    }
+}
+
+/// Distance of `x` from the vertical through `axis` (x, y), m.
+fn radial(x: &Vec3, axis: (f64, f64)) -> f64 {
+    ((x.x - axis.0).powi(2) + (x.y - axis.1).powi(2)).sqrt()
 }
 
 /// The particles' lowest and highest points, `min(z − r)` and `max(z + r)`, m (zeros without
@@ -421,9 +430,8 @@ pub fn z_extent(bodies: &SolverBodies) -> (f64, f64) {
 }
 
 /// The vertical through the particles' centroid, (x, y), m; with `body` (as in
-/// [`specimen_extent`]) through the centroid of the particles that touch another.
+/// [`Extent::of`]) through the centroid of the particles that touch another.
 pub fn centroid_axis(bodies: &SolverBodies, body: Option<&[u32]>) -> (f64, f64) {
-    let body = body.filter(|c| c.iter().any(|&n| n > 0));
     let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
     for (k, x) in bodies.x.iter().enumerate() {
         if body.is_some_and(|c| c[k] == 0) {

@@ -483,15 +483,7 @@ impl LawVisitor for PairPass<'_> {
             params,
             commit,
         } = self;
-        let step = PairStep {
-            mass_scaling: params.mass_scaling,
-            dt: params.dt,
-            // advancing steps leave the pairs across blocks to the integration pass
-            defer_cross: commit,
-            kernel: params.kernel,
-            history: params.history || L::HISTORY,
-            threads: params.threads,
-        };
+        let step = pair_step(params, commit, L::HISTORY);
         if let Some((t, fr)) = tangential {
             let laws = Uniform {
                 law: &law,
@@ -513,6 +505,20 @@ impl LawVisitor for PairPass<'_> {
                 pair_forces::<L, FreeSpace, false>(&law, &FreeSpace, bodies, f, contacts, &step)
             }
         }
+    }
+}
+
+/// The pair pass's constants of a step with `params`, advancing (`commit`) or evaluating, for a
+/// law whose [`ContactLaw::HISTORY`] is `law_history`.
+fn pair_step(params: &StepParams, commit: bool, law_history: bool) -> PairStep {
+    PairStep {
+        mass_scaling: params.mass_scaling,
+        dt: params.dt,
+        // advancing steps leave the pairs across blocks to the integration pass
+        defer_cross: commit,
+        kernel: params.kernel,
+        history: params.history || law_history,
+        threads: params.threads,
     }
 }
 
@@ -555,14 +561,11 @@ fn mixed_pair_forces(
     let mut f = std::mem::take(&mut bodies.f);
     let mut t = std::mem::take(&mut bodies.t);
     t.resize(bodies.x.len(), Vec3::zeros());
-    let step = PairStep {
-        mass_scaling: params.mass_scaling,
-        dt: params.dt,
-        defer_cross: commit,
-        kernel: params.kernel,
-        history: true,
-        threads: params.threads,
-    };
+    let step = pair_step(
+        params,
+        commit,
+        <crate::contact::AnyLaw as ContactLaw>::HISTORY,
+    );
     let table = ByMaterial {
         laws: &laws.pair,
         friction: &laws.pair_friction,
@@ -1072,15 +1075,17 @@ fn measure(
         Walls::Periodic(p) => stresses(p, &bodies, &contacts, walls_measured, s, k),
         _ => stresses(&FreeSpace, &bodies, &contacts, walls_measured, s, k),
     };
-    // without a die or a box the specimen is the particles that touch another: a loose
-    // particle that left a free compact (none damps it under mass scaling) is not part of it
+    // without a die or a box the specimen is the particles that touch another (when some do):
+    // a loose particle that left a free compact (none damps it under mass scaling) is not part
+    // of it
     let free = matches!(&*walls, Walls::Floor(_) | Walls::Open);
-    let body = free.then_some(&res.contact_count[..]);
+    let body = Some(&res.contact_count[..]).filter(|c| free && c.iter().any(|&n| n > 0));
     let axis = match &*walls {
         Walls::Die(_) => (0.0, 0.0),
         _ => crate::measure::centroid_axis(&bodies, body),
     };
-    let (specimen_height, specimen_diameter) = crate::measure::specimen_extent(&bodies, axis, body);
+    let extent = crate::measure::Extent::of(&bodies, axis, body);
+    let (specimen_height, specimen_diameter) = extent.size();
     // in a die, the powder between the punches — or, in a pressed phase where it has left the
     // bottom punch by more than a tenth of the smallest radius (a pair kicked off it by a
     // compressed neck), between its own lowest point and the top punch: a floating specimen does
@@ -1117,11 +1122,10 @@ fn measure(
                 * specimen_height;
             if v > 0.0 { v } else { info.solid_volume }
         });
-    // the particles' volume at this temperature (their masses do not change): of the compact's
-    // particles (rattlers inside included) where the volume is the compact's own extent
-    let from_extent = die_span.is_none() && walls.volume().is_none();
-    let solid = match body.filter(|c| from_extent && c.iter().any(|&n| n > 0)) {
-        Some(c) => crate::measure::compact_solid_volume(&bodies, axis, c),
+    // the particles' volume at this temperature (their masses do not change): in a free
+    // compact, of the particles within its extent
+    let solid = match body {
+        Some(_) => extent.solid_volume(&bodies, axis),
         None => expansion.solid_volume(&info.solid_volumes, process.temperature),
     };
     for (idx, mut ps) in &mut q {

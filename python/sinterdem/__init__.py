@@ -96,7 +96,7 @@ class Pipeline:
     @property
     def name(self) -> str:
         """The run's name (the stem of its recordings)."""
-        return _native.pipeline_name(self.path, self.overrides)
+        return _native.pipeline_info(self.path, self.overrides)["name"]
 
     def run(self, out: Optional[os.PathLike | str] = None, threads: int = 1,
             progress: bool = True) -> "Run":
@@ -266,11 +266,8 @@ def sweep(pipeline: Pipeline, vary: Optional[Mapping[str, Iterable[Any]]] = None
 
 
 def _seed_of(pipeline: Pipeline) -> int:
-    """The seed a pipeline's text sets (1 when it sets none)."""
-    import re
-
-    m = re.search(r"\bseed\s*:\s*(\d+)", pipeline.to_ron())
-    return int(m.group(1)) if m else 1
+    """The seed the pipeline runs with."""
+    return int(_native.pipeline_info(pipeline.path, pipeline.overrides)["seed"])
 
 
 def _aligned(g, q):

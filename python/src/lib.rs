@@ -68,10 +68,18 @@ fn pipeline_text(path: &str, overrides: Vec<String>) -> PyResult<String> {
     Ok(load(path, overrides)?.source.to_string())
 }
 
-/// The pipeline's name (the stem of its recordings), without building the run.
+/// The pipeline's name (the stem of its recordings) and seed, without building the run.
 #[pyfunction]
-fn pipeline_name(path: &str, overrides: Vec<String>) -> PyResult<String> {
-    Ok(load(path, overrides)?.pipeline.name)
+fn pipeline_info<'py>(
+    py: Python<'py>,
+    path: &str,
+    overrides: Vec<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = load(path, overrides)?.pipeline;
+    let d = PyDict::new(py);
+    d.set_item("name", p.name)?;
+    d.set_item("seed", p.seed)?;
+    Ok(d)
 }
 
 /// The resolved run, as `sinterdem check` prints it: name, particles, materials, and per phase
@@ -344,7 +352,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", m.py().get_type::<InputError>())?;
     m.add("RunError", m.py().get_type::<RunError>())?;
     m.add_function(wrap_pyfunction!(pipeline_text, m)?)?;
-    m.add_function(wrap_pyfunction!(pipeline_name, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline_info, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     Ok(())

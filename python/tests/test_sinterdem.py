@@ -165,3 +165,10 @@ def test_a_pipeline_names_its_run_and_mixed_materials_take_their_index_paths():
     assert mixed.name == "small_mixture"
     assert mixed.check()["materials"] == ["NiAl", "Al2O3"]
     assert "friction: 0.25" in mixed.set("materials.1.friction", 0.25).to_ron()
+
+
+def test_a_sweep_over_the_pipelines_own_seed_labels_its_rows_with_that_seed(tmp_path):
+    # small_die.ron sets seed 7; a description mentioning another "seed: 3" must not fool it
+    frame = sinterdem.sweep(short().set("description", '"seed: 3"'), out=tmp_path / "own",
+                            max_workers=1)
+    assert set(frame["seed"]) == {7}

@@ -19,39 +19,59 @@ use crate::neighbour::{ContactList, FreeSpace, Space};
 use crate::process::Process;
 use bevy_ecs::prelude::*;
 
-/// At the first advancing step whose law is no longer the sintering law after one that was,
-/// bond every touching neck of a material with `bond_on_cooling` (see the module doc).
+/// At the first advancing step at which a pair of materials with `bond_on_cooling` no longer
+/// takes the sintering law after a step that did (its own onset: the higher of its two
+/// materials'), bond its touching necks (see the module doc).
 pub fn bond_necks_on_cooling(
     process: Res<Process>,
     materials: Res<Materials>,
     bodies: Res<SolverBodies>,
     walls: Res<Walls>,
     mut contacts: ResMut<ContactList>,
-    mut last: Local<Option<LawChoice>>,
+    (mut last, mut cooled): (Local<Vec<LawChoice>>, Local<Vec<bool>>),
 ) {
-    let before = last.replace(process.law);
-    if before != Some(LawChoice::Sintering) || process.law == LawChoice::Sintering {
-        return;
-    }
     if !materials.list.iter().any(|m| m.bond_on_cooling) {
         return;
     }
     let t = process.temperature;
+    let law = |m| {
+        process
+            .forced_law()
+            .unwrap_or_else(|| LawChoice::for_temperature(m, t))
+    };
+    let pairs = materials.pairs();
+    if last.len() != pairs.len() {
+        // the first step: nothing came before it
+        *last = pairs.iter().map(law).collect();
+        return;
+    }
+    cooled.clear();
+    for (m, before) in pairs.iter().zip(last.iter_mut()) {
+        let now = law(m);
+        cooled.push(m.bond_on_cooling && *before == LawChoice::Sintering && now != *before);
+        *before = now;
+    }
+    if !cooled.contains(&true) {
+        return;
+    }
     match &*walls {
-        Walls::Periodic(p) => bond(p, &materials, &bodies, &mut contacts, t),
-        _ => bond(&FreeSpace, &materials, &bodies, &mut contacts, t),
+        Walls::Periodic(p) => bond(p, &materials, &cooled, &bodies, &mut contacts, t),
+        _ => bond(&FreeSpace, &materials, &cooled, &bodies, &mut contacts, t),
     };
 }
 
-/// Bond the touching, unbonded necks of `contacts` whose pair material asks for it; the count.
+/// Bond the touching, unbonded necks of `contacts` whose pair of materials `a * n + b` is
+/// marked in `cooled`; the count.
 pub fn bond<S: Space>(
     space: &S,
     materials: &Materials,
+    cooled: &[bool],
     b: &SolverBodies,
     contacts: &mut ContactList,
     temperature: f64,
 ) -> usize {
     let ContactList { pairs, state, .. } = contacts;
+    let n = materials.count();
     let mut bonded = 0;
     for (&(i, j), s) in pairs.iter().zip(state.iter_mut()) {
         if !s.touching || s.bonded {
@@ -59,10 +79,10 @@ pub fn bond<S: Space>(
         }
         let (i, j) = (i as usize, j as usize);
         let id = |k: usize| b.material.get(k).map_or(0, |&m| m as usize);
-        let m = materials.pair(id(i), id(j));
-        if !m.bond_on_cooling {
+        if !cooled[id(i) * n + id(j)] {
             continue;
         }
+        let m = materials.pair(id(i), id(j));
         let (ri, rj) = (b.r[i], b.r[j]);
         let u = ri + rj - space.delta(&b.x[i], &b.x[j]).norm();
         if u <= 0.0 {
