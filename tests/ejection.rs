@@ -4,9 +4,10 @@
 mod common;
 
 /// The CSV rows of the small press-and-sinter pipeline run up to the end of its ejection.
-fn pressed_and_ejected() -> (Vec<String>, Vec<Vec<String>>) {
+/// `label` names the run's folder (tests run in parallel).
+fn pressed_and_ejected(label: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let out = common::run_into(
-        "ejection",
+        label,
         "small_press_and_sinter.ron",
         &[
             "phases=[Filling(method: Pour), Compaction(duration: 20.0, pressure: 30.0e6), \
@@ -30,7 +31,7 @@ fn pressed_and_ejected() -> (Vec<String>, Vec<Vec<String>>) {
 
 #[test]
 fn an_ejected_compact_stands_at_rest_on_the_bottom_punch_within_the_die_it_left() {
-    let (header, rows) = pressed_and_ejected();
+    let (header, rows) = pressed_and_ejected("ejection");
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let get = |r: &Vec<String>, name: &str| r[col(name)].parse::<f64>().unwrap();
     let pressed = rows
@@ -67,4 +68,16 @@ fn an_ejected_compact_stands_at_rest_on_the_bottom_punch_within_the_die_it_left(
         rho > 0.45 && rho < get(pressed, "relative_density"),
         "density {rho}"
     );
+}
+
+#[test]
+fn rows_after_the_ejection_keep_the_header_width_with_the_die_fields_left_empty() {
+    let (header, rows) = pressed_and_ejected("ejection_columns");
+    let layer = header.iter().position(|h| h == "layer0_axial").unwrap();
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "row at t = {} s", r[0]);
+    }
+    let pressed = rows.iter().rfind(|r| r[2] == "compaction").unwrap();
+    assert!(pressed[layer].parse::<f64>().is_ok());
+    assert_eq!(rows.last().unwrap()[layer], "");
 }

@@ -56,6 +56,9 @@ pub const COLUMNS: &[&str] = &[
 pub struct CsvRecorder {
     out: BufWriter<File>,
     header_written: bool,
+    /// The header's count of layer and of ring cells (a sample with fewer — a compact ejected
+    /// from its die has none — leaves theirs empty, so every row has the header's width).
+    cells: (usize, usize),
     extra: Vec<String>,
 }
 
@@ -66,6 +69,7 @@ impl CsvRecorder {
         Ok(CsvRecorder {
             out,
             header_written: false,
+            cells: (0, 0),
             extra: Vec::new(),
         })
     }
@@ -80,6 +84,7 @@ impl CsvRecorder {
                     }
                 }
             }
+            self.cells = (s.fields.layers.len(), s.fields.rings.len());
             self.extra = s.extra.iter().map(|(name, _)| name.clone()).collect();
             cols.extend(self.extra.iter().cloned());
         }
@@ -89,8 +94,9 @@ impl CsvRecorder {
     }
 }
 
-/// One CSV row for `s` (numbers in Rust's shortest round-trip form).
-pub fn row(s: &Sample) -> String {
+/// One CSV row for `s` (numbers in Rust's shortest round-trip form) under a header of
+/// `layers` layer and `rings` ring cells: those `s` lacks are empty.
+pub fn row(s: &Sample, (layers, rings): (usize, usize)) -> String {
     let mut cells: Vec<String> = vec![
         s.time.to_string(),
         s.step.to_string(),
@@ -119,11 +125,18 @@ pub fn row(s: &Sample) -> String {
     cells.push(s.stress_asymmetry.to_string());
     cells.push(s.specimen_height.to_string());
     cells.push(s.specimen_diameter.to_string());
-    for c in s.fields.layers.iter().chain(&s.fields.rings) {
-        cells.push(c.axial().to_string());
-        cells.push(c.radial().to_string());
-        cells.push(c.relative_density.to_string());
-        cells.push(c.coordination.to_string());
+    for (have, want) in [(&s.fields.layers, layers), (&s.fields.rings, rings)] {
+        for k in 0..want {
+            match have.get(k) {
+                Some(c) => {
+                    cells.push(c.axial().to_string());
+                    cells.push(c.radial().to_string());
+                    cells.push(c.relative_density.to_string());
+                    cells.push(c.coordination.to_string());
+                }
+                None => cells.extend(std::iter::repeat_n(String::new(), 4)),
+            }
+        }
     }
     cells.join(",")
 }
@@ -149,7 +162,7 @@ impl Recorder for CsvRecorder {
         writeln!(
             self.out,
             "{}{}",
-            row(sample),
+            row(sample, self.cells),
             extra_cells(sample, &self.extra)
         )?;
         self.out.flush()
