@@ -176,6 +176,13 @@ pub struct Material {
     /// neck slides freely, the paper's model).
     #[serde(default)]
     pub neck_viscosity: f64,
+    /// Damping ratio ζ_s of a sintering neck's Maxwell spring: a dashpot
+    /// `c = ζ_s · 2 √(m* k_n)` on the spring's rate alone, `c (u̇ − u̇_v)`, so it damps the
+    /// neck's elastic ringing and leaves its creep alone (as the Kratos implementation of the
+    /// law by Nosewicz and Celigueta does, with the compaction's ζ), ≥ 0. Default 0 (the
+    /// paper's undamped neck).
+    #[serde(default)]
+    pub neck_damping: f64,
     /// Take the sintering law's Maxwell spring from the Hertz stiffness `2 E* √(R* u)` of each
     /// contact instead of the constant `contact_stiffness` (as the Kratos implementation of the
     /// law does); needs `youngs_modulus` and `poisson_ratio`. Default false.
@@ -926,6 +933,7 @@ fn validate(l: &LoadedPipeline) -> Result<(), InputError> {
         non_negative(&format!("{pre}.wall_friction"), m.wall_friction)?;
         non_negative(&format!("{pre}.rolling_friction"), m.rolling_friction)?;
         non_negative(&format!("{pre}.neck_viscosity"), m.neck_viscosity)?;
+        non_negative(&format!("{pre}.neck_damping"), m.neck_damping)?;
         if !(m.plasticity.is_finite() && (0.0..1.0).contains(&m.plasticity)) {
             return Err(err(
                 &format!("{pre}.plasticity"),

@@ -13,7 +13,7 @@
 //! | `sintering_onset` | the higher: a pair sinters only when both materials do |
 //! | `boundary_diffusion` | the lower of the two at the step's temperature (the slower species limits the flow across the neck) |
 //! | `surface_energy`, `dihedral_angle`, `atomic_volume`, `min_neck_radius` | means |
-//! | `damping_ratio`, `plasticity`, `friction`, `rolling_friction`, `tangential_stiffness`, `neck_viscosity` | means |
+//! | `damping_ratio`, `plasticity`, `friction`, `rolling_friction`, `tangential_stiffness`, `neck_viscosity`, `neck_damping` | means |
 //! | `hertzian_sintering`, `bond_on_cooling` | both materials ask for it |
 //!
 //! A pair of one material is that material, bit for bit: a single-material run is unchanged.
@@ -204,6 +204,7 @@ pub fn combine(a: &Material, b: &Material) -> Material {
         tangential_stiffness: mean(a.tangential_stiffness, b.tangential_stiffness),
         thermal_expansion: mean(a.thermal_expansion, b.thermal_expansion),
         neck_viscosity: mean(a.neck_viscosity, b.neck_viscosity),
+        neck_damping: mean(a.neck_damping, b.neck_damping),
         hertzian_sintering: a.hertzian_sintering && b.hertzian_sintering,
         bond_on_cooling: a.bond_on_cooling && b.bond_on_cooling,
         youngs_modulus,

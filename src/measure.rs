@@ -54,6 +54,9 @@ pub struct Sample {
     /// The particles' extent across the axis, `2 max(ρ + r)` with ρ the distance from the die's
     /// axis (without a die: from the vertical through the particles' centroid), m.
     pub specimen_diameter: f64,
+    /// Solid fraction of the specimen's core ([`Extent::core_density`]); in a periodic box the
+    /// relative density (the whole box is its core).
+    pub core_density: f64,
     /// Largest overlap relative to the smaller radius.
     pub max_relative_overlap: f64,
     /// Stress, density and coordination fields over layers and rings.
@@ -406,6 +409,57 @@ impl Extent {
             .filter(|(x, _)| x.z >= self.lo && x.z <= self.hi && radial(x, axis) <= self.reach)
             .map(|(_, &r)| sphere_volume(r))
             .sum()
+    }
+}
+
+/// The core of a specimen: a coaxial cylinder of this fraction of its radius and of its height,
+/// about its mid-height.
+pub const CORE_FRACTION: f64 = 0.6;
+
+/// Fraction of a sphere's volume on the inner side of a plane at signed distance `h` from its
+/// centre (`h > 0`: the centre is inside), `1 − (r − h)² (2r + h) / (4 r³)` for |h| < r (the
+/// spherical cap's volume `π (r − h)² (2r + h) / 3` over the sphere's).
+#[inline]
+pub fn inside_fraction(h: f64, r: f64) -> f64 {
+    if h >= r {
+        1.0
+    } else if h <= -r {
+        0.0
+    } else {
+        1.0 - (r - h) * (r - h) * (2.0 * r + h) / (4.0 * r * r * r)
+    }
+}
+
+impl Extent {
+    /// Solid fraction of the specimen's core: the coaxial cylinder of [`CORE_FRACTION`] of the
+    /// extent's radius and height about its mid-height, each sphere counted by the part of its
+    /// volume within the core's end planes and within its mantle (the mantle taken as a plane
+    /// across a sphere, its radius being many particle radii). Away from the free surface and
+    /// the punches, it is the density a section through a compact's middle shows, and it
+    /// follows a free compact's densification where the extent does not (a surface particle
+    /// held by one neck stays where it was). 0 for an empty extent.
+    pub fn core_density(&self, bodies: &SolverBodies, axis: (f64, f64)) -> f64 {
+        let radius = CORE_FRACTION * self.reach;
+        let (mid, half) = (
+            0.5 * (self.lo + self.hi),
+            0.5 * CORE_FRACTION * (self.hi - self.lo),
+        );
+        if radius <= 0.0 || half <= 0.0 {
+            return 0.0;
+        }
+        let solid: f64 = bodies
+            .x
+            .iter()
+            .zip(&bodies.r)
+            .map(|(x, &r)| {
+                let axial = inside_fraction(half - (x.z - mid).abs(), r);
+                if axial == 0.0 {
+                    return 0.0;
+                }
+                axial * inside_fraction(radius - radial(x, axis), r) * sphere_volume(r)
+            })
+            .sum();
+        solid / (std::f64::consts::PI * radius * radius * 2.0 * half)
     }
 }
 

@@ -1086,6 +1086,10 @@ fn measure(
     };
     let extent = crate::measure::Extent::of(&bodies, axis, body);
     let (specimen_height, specimen_diameter) = extent.size();
+    let core_density = match &*walls {
+        Walls::Periodic(_) => None,
+        _ => Some(extent.core_density(&bodies, axis)),
+    };
     // in a die, the powder between the punches — or, in a pressed phase where it has left the
     // bottom punch by more than a tenth of the smallest radius (a pair kicked off it by a
     // compressed neck), between its own lowest point and the top punch: a floating specimen does
@@ -1180,6 +1184,7 @@ fn measure(
         stress_asymmetry: crate::measure::asymmetry(&stress),
         specimen_height,
         specimen_diameter,
+        core_density: core_density.unwrap_or(solid / volume),
         max_relative_overlap: tally
             .pairs
             .max_relative_overlap

@@ -23,6 +23,13 @@ pub const BOLTZMANN: f64 = 1.380_649e-23;
 ///   and flow stop and the contact becomes an elastic bond `F = k_n (u − u_0)` with `u_0`
 ///   chosen so the force is continuous at that instant; a bond may carry tension.
 /// * A contact that separates (`u ≤ 0`) loses its neck.
+/// * With the material's `neck_damping` ζ_s > 0 a dashpot `c = ζ_s · 2 √(m* k_n)` acts on the
+///   spring's rate alone, `F_d = c (u̇ − u̇_v) = c Ḟ_e / k_n`, taken over the step as
+///   `c (F_e(t+Δt) − F_e(t)) / (k_n Δt)`: it damps the neck's elastic ringing (a neck is an
+///   undamped spring where the Maxwell time η/k_n exceeds the contact's period, as it does
+///   just above the onset) and leaves steady creep (`Ḟ_e = 0`) alone. This is the damping of
+///   the Kratos implementation of this law by Nosewicz and Celigueta (`c (v_rel − v_sint)`);
+///   the paper's law has none (ζ_s = 0). A bonded neck is damped on its whole rate, `c u̇`.
 ///
 /// In a step with tangential forces ([`ContactLaw::contact_force`]) a neck resists sliding
 /// as a tangential Maxwell element: the tangential spring `k_t` in series with the neck's
@@ -52,6 +59,8 @@ pub struct Sintering {
     pub(crate) min_neck_fraction: f64,
     /// 2 E* of a Hertzian Maxwell spring (`hertzian_sintering`), Pa; 0 for the constant `k_n`.
     pub(crate) hertz_modulus: f64,
+    /// ζ_s · 2 of the neck's dashpot (`neck_damping`), so that c = this · √(m* k); 0: undamped.
+    pub(crate) damping: f64,
 }
 
 /// Effective grain-boundary diffusion coefficient D_b = D_g δ_g Ω / (k T) (eq. 18), m⁵/(J s).
@@ -145,8 +154,8 @@ impl ContactLaw for Sintering {
     }
 
     fn sintering(&self) -> Option<Sintering> {
-        // the vector kernel takes a constant spring
-        (self.hertz_modulus == 0.0).then_some(*self)
+        // the vector kernel takes a constant, undamped spring
+        (self.hertz_modulus == 0.0 && self.damping == 0.0).then_some(*self)
     }
 
     fn new(ctx: &LawContext) -> Self {
@@ -168,17 +177,20 @@ impl ContactLaw for Sintering {
                 (true, Some(e), Some(nu)) => 2.0 * e / (2.0 * (1.0 - nu * nu)),
                 _ => 0.0,
             },
+            damping: 2.0 * m.neck_damping,
         }
     }
 
     #[inline]
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
         let k = self.spring_stiffness(g);
+        // the neck's dashpot, c = ζ_s 2 √(m* k) (0 without `neck_damping`)
+        let c = self.damping * g.sqrt_reduced_mass * k.sqrt();
         if s.bonded {
             if COMMIT {
                 s.prev_overlap = g.overlap;
             }
-            return k * (g.overlap - s.rest_overlap);
+            return k * (g.overlap - s.rest_overlap) + c * g.approach_rate;
         }
         // a contact new in this step starts as a neck of its current overlap
         let prev = if s.touching {
@@ -202,6 +214,11 @@ impl ContactLaw for Sintering {
             spring_before + k * du
         };
         let total = spring - self.driving_force(neck, g.r_star);
+        let damped = if c > 0.0 && g.dt > 0.0 {
+            total + c * (spring - spring_before) / (k * g.dt)
+        } else {
+            total
+        };
         if COMMIT {
             s.rest_overlap = g.overlap - spring / k;
             s.prev_overlap = g.overlap;
@@ -212,6 +229,6 @@ impl ContactLaw for Sintering {
                 s.rest_overlap = g.overlap - total / k;
             }
         }
-        total
+        damped
     }
 }

@@ -46,6 +46,7 @@ pub const COLUMNS: &[&str] = &[
     "stress_asymmetry",
     "specimen_height",
     "specimen_diameter",
+    "core_density",
 ];
 
 /// Writes the CSV file. The header is written with the first sample, since the field columns
@@ -125,6 +126,7 @@ pub fn row(s: &Sample, (layers, rings): (usize, usize)) -> String {
     cells.push(s.stress_asymmetry.to_string());
     cells.push(s.specimen_height.to_string());
     cells.push(s.specimen_diameter.to_string());
+    cells.push(s.core_density.to_string());
     for (have, want) in [(&s.fields.layers, layers), (&s.fields.rings, rings)] {
         for k in 0..want {
             match have.get(k) {

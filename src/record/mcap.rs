@@ -66,6 +66,7 @@ pub fn process_json(s: &Sample) -> Value {
         "stress_asymmetry": s.stress_asymmetry,
         "specimen_height": s.specimen_height,
         "specimen_diameter": s.specimen_diameter,
+        "core_density": s.core_density,
         "stress_axial": s.axial(),
         "stress_radial": s.radial(),
         "wall_traction": s.wall_traction,

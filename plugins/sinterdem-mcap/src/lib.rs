@@ -52,6 +52,7 @@ pub const PROCESS_SCHEMA: &str = r#"{
     "stress_asymmetry": {"type": "number", "description": "norm of the antisymmetric part over the norm of the stress"},
     "specimen_height": {"type": "number", "description": "the particles' extent along z, m"},
     "specimen_diameter": {"type": "number", "description": "the particles' extent across the axis, m"},
+    "core_density": {"type": "number", "description": "solid fraction of the specimen's core (a coaxial cylinder of 0.6 of its radius and height)"},
     "fields": {"type": "object"},
     "extra": {"type": "object", "additionalProperties": {"type": "number"}, "description": "what plugins measured, by column name (present when some plugin adds a column)"}
   }
