@@ -424,9 +424,12 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
             title: "Relative density".into(),
             x_label: time.clone(),
             y_label: "relative density [-]".into(),
-            series: vec![series("relative density", 2, samples, |s| {
-                s.relative_density
-            })],
+            series: vec![
+                series("relative density", 2, samples, |s| s.relative_density),
+                series("core (0.6 of radius and height)", 0, samples, |s| {
+                    s.core_density
+                }),
+            ],
             bands: bands.clone(),
             ..Default::default()
         }],

@@ -81,3 +81,39 @@ fn rows_after_the_ejection_keep_the_header_width_with_the_die_fields_left_empty(
     assert!(pressed[layer].parse::<f64>().is_ok());
     assert_eq!(rows.last().unwrap()[layer], "");
 }
+
+#[test]
+fn a_free_compact_with_damped_viscous_necks_densifies_in_its_core_without_growing() {
+    // the small pipeline with the shipped press-and-sinter's contact settings and a thousand
+    // times the NiAl diffusivity, so that a 30 s hold sinters measurably
+    let out = common::run_into(
+        "free_sintering",
+        "small_press_and_sinter.ron",
+        &[
+            "material.plasticity=0.5",
+            "material.neck_damping=0.1",
+            "material.neck_viscosity=1.0",
+            "material.boundary_diffusion=Arrhenius(value: 1.85e-17, at: 1673.15, \
+             activation_energy: 3.0e5)",
+            "record.plots=false",
+        ],
+    );
+    let text = std::fs::read_to_string(out.join("small_press_and_sinter.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let last = |phase: &str| rows.iter().rfind(|r| r[col("phase")] == phase).unwrap();
+    let get = |r: &Vec<&str>, name: &str| r[col(name)].parse::<f64>().unwrap();
+    let (ejected, held) = (last("ejection"), last("sintering"));
+    let core = (get(ejected, "core_density"), get(held, "core_density"));
+    assert!(core.1 > core.0 + 0.01, "core density {core:?}");
+    // its extent shrinks (by 2 µm of 100; undamped necks make it grow)
+    let d = (
+        get(ejected, "specimen_diameter"),
+        get(held, "specimen_diameter"),
+    );
+    assert!(d.1 < d.0 + 0.3e-6, "diameter {d:?} m");
+    // quasi-static (undamped necks ring at half the elastic energy)
+    assert!(get(held, "kinetic_energy") < 0.1 * get(held, "elastic_energy"));
+}
