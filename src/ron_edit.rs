@@ -39,6 +39,32 @@ fn skip_string(s: &[u8], mut i: usize) -> usize {
     s.len()
 }
 
+/// `value` on one line: its comments and runs of whitespace each made one space (strings kept
+/// as they are), so that text copied into another line leaves every line number intact.
+fn one_line(value: &str) -> String {
+    let s = value.as_bytes();
+    let mut out = Vec::with_capacity(s.len());
+    let mut i = 0;
+    while i < s.len() {
+        if s[i] == b'"' {
+            let j = skip_string(s, i);
+            out.extend_from_slice(&s[i..j]);
+            i = j;
+        } else if s[i].is_ascii_whitespace()
+            || s[i..].starts_with(b"//")
+            || s[i..].starts_with(b"/*")
+        {
+            i = skip_trivia(s, i);
+            out.push(b' ');
+        } else {
+            out.push(s[i]);
+            i += 1;
+        }
+    }
+    // only whole UTF-8 sequences were copied (the cuts are at ASCII bytes)
+    String::from_utf8_lossy(&out).trim().to_string()
+}
+
 /// End (exclusive) of the value starting at `i`: stops at a `,` or closing bracket at depth 0.
 fn value_end(s: &[u8], mut i: usize) -> usize {
     let mut depth = 0usize;
@@ -270,7 +296,24 @@ pub fn apply_override(source: &str, assignment: &str) -> Result<String, String> 
             let known = (1..parts.len())
                 .rev()
                 .find(|&k| matches!(walk(source, &parts[..k].join(".")), Walk::Found(..)));
+            let top = match walk(source, "integrator") {
+                Walk::Found(a, b) => Some((a, b)),
+                _ => None,
+            };
             match known {
+                // a phase's missing integrator starts as the pipeline's, then takes the field
+                Some(k)
+                    if k + 1 < parts.len()
+                        && k > 0
+                        && parts[k] == "integrator"
+                        && top.is_some() =>
+                {
+                    let (a, b) = top.unwrap_or_default();
+                    let lacks = parts[..=k].join(".");
+                    let copy = one_line(&source[a..b]);
+                    let with = apply_override(source, &format!("{lacks}={copy}"))?;
+                    apply_override(&with, assignment)
+                }
                 Some(k) if k + 1 < parts.len() => {
                     let (have, lacks) = (parts[..k].join("."), parts[..=k].join("."));
                     Err(format!(
@@ -340,8 +383,42 @@ mod tests {
     }
 
     #[test]
+    fn a_field_of_a_phases_missing_integrator_starts_from_the_pipelines_integrator() {
+        let out = apply_override(SRC, "phases.1.integrator.mass_scaling=1e11").unwrap();
+        assert!(
+            out.contains(
+                "Compaction(integrator: Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e11)"
+            ),
+            "{out}"
+        );
+        // the pipeline's own is unchanged
+        assert!(
+            out.contains(
+                "integrator: Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e12),"
+            )
+        );
+        // a commented, multi-line integrator is copied onto the phase's line
+        let commented = SRC.replace(
+            "Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e12)",
+            "Integrator(\n    // the step\n    time_step: Auto(safety: 0.2), /* S */ mass_scaling: 1e12,\n  )",
+        );
+        let out = apply_override(&commented, "phases.1.integrator.mass_scaling=1e11").unwrap();
+        assert_eq!(out.lines().count(), commented.lines().count(), "{out}");
+        assert!(
+            out.contains(
+                "Compaction(integrator: Integrator( time_step: Auto(safety: 0.2), mass_scaling: 1e11, )"
+            ),
+            "{out}"
+        );
+    }
+
+    #[test]
     fn an_override_inside_a_missing_struct_says_to_give_the_struct_whole() {
-        let e = apply_override(SRC, "phases.1.integrator.mass_scaling=1e11").unwrap_err();
+        let bare = SRC.replace(
+            "  integrator: Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e12),\n",
+            "",
+        );
+        let e = apply_override(&bare, "phases.1.integrator.mass_scaling=1e11").unwrap_err();
         assert!(e.contains("`phases.1` has no `integrator`"), "{e}");
         let whole =
             "phases.1.integrator=Integrator(time_step: Auto(safety: 0.2), mass_scaling: 1e11)";
