@@ -68,7 +68,16 @@ pub fn add_recorders(sim: &mut Simulation, out_dir: &Path) -> Result<(), Error> 
                 crate::config::Container::Die { diameter, .. } => Some(diameter / 2.0),
                 _ => None,
             };
-            let sink = crate::record::rerun::RerunSink::create(&path, &p.name, reference, die)
+            // the recording id: the name and a digest of the whole pipeline (FNV-1a of its
+            // resolved form), so the same pipeline records the same file and two variants of
+            // it opened together stay two recordings in the viewer
+            let digest = format!("{p:?}")
+                .bytes()
+                .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+                    (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+                });
+            let id = format!("{}-{digest:016x}", p.name);
+            let sink = crate::record::rerun::RerunSink::create(&path, &p.name, &id, reference, die)
                 .map_err(|e| cannot(&path, e))?;
             sim.add_plugins(RecorderPlugin::new(sink));
         }

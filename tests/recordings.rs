@@ -298,3 +298,28 @@ fn the_paraview_series_has_a_file_for_each_particle_snapshot() {
         }
     }
 }
+
+#[test]
+#[cfg(feature = "rerun")]
+fn two_runs_of_a_pipeline_write_byte_identical_rerun_recordings() {
+    let run = |tag: &str| {
+        let out = common::run_into(
+            tag,
+            "small_die.ron",
+            &[
+                "record.mcap=false",
+                "record.rerun=true",
+                "record.particles_every=10.0",
+            ],
+        );
+        std::fs::read(out.join("small_die.rrd")).unwrap()
+    };
+    let (a, b) = (run("rec-rrd-a"), run("rec-rrd-b"));
+    assert!(a.len() > 10_000, "{} bytes", a.len());
+    assert!(
+        a == b,
+        "the recordings differ ({} and {} bytes)",
+        a.len(),
+        b.len()
+    );
+}

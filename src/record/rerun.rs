@@ -19,16 +19,18 @@ fn io_err(e: sinterdem_rerun::Error) -> io::Error {
 }
 
 impl RerunSink {
-    /// Create `path`; `reference_stress` (Pa) scales the particle colours.
+    /// Create `path` of the recording `name` with the recording id `id`; `reference_stress`
+    /// (Pa) scales the particle colours.
     pub fn create(
         path: &Path,
         name: &str,
+        id: &str,
         reference_stress: f64,
         die_radius: Option<f64>,
     ) -> io::Result<Self> {
         // one application id for every run, so that one blueprint (`sinterdem.rbl`) lays out
         // any recording
-        let rec = RerunRecorder::create(path, "sinterdem", name, reference_stress, die_radius)
+        let rec = RerunRecorder::create(path, "sinterdem", name, id, reference_stress, die_radius)
             .map_err(io_err)?;
         Ok(RerunSink {
             inner: Some(rec),
@@ -36,9 +38,9 @@ impl RerunSink {
         })
     }
 
-    fn rec(&self) -> io::Result<&RerunRecorder> {
+    fn rec(&mut self) -> io::Result<&mut RerunRecorder> {
         self.inner
-            .as_ref()
+            .as_mut()
             .ok_or_else(|| io::Error::other("the Rerun recording is closed"))
     }
 }
@@ -97,7 +99,7 @@ impl Recorder for RerunSink {
 
     fn finish(&mut self) -> io::Result<()> {
         match self.inner.take() {
-            Some(r) => r.flush().map_err(io_err),
+            Some(r) => r.finish().map_err(io_err),
             None => Ok(()),
         }
     }
