@@ -110,6 +110,9 @@ pub enum FieldGeometry {
     Die { radius: f64, height: f64 },
     /// A periodic box (layers only).
     Box { size: Vec3 },
+    /// A free compact (no die): the cylinder of its [`Extent`] about the vertical through
+    /// `axis`; particles whose centres lie outside it (loose ones) are in no cell.
+    Compact { axis: (f64, f64), extent: Extent },
     /// No fields.
     None,
 }
@@ -129,8 +132,24 @@ pub fn fields(
             Some(radius),
             std::f64::consts::PI * radius * radius,
         ),
+        FieldGeometry::Compact { extent: e, .. } if e.hi > e.lo && e.reach > 0.0 => (
+            e.hi - e.lo,
+            e.lo,
+            Some(e.reach),
+            std::f64::consts::PI * e.reach * e.reach,
+        ),
         FieldGeometry::Box { size } => (size.z, 0.0, None, size.x * size.y),
-        FieldGeometry::None => return Fields::default(),
+        FieldGeometry::Compact { .. } | FieldGeometry::None => return Fields::default(),
+    };
+    let axis = match geometry {
+        FieldGeometry::Compact { axis, .. } => axis,
+        _ => (0.0, 0.0),
+    };
+    let inside = |x: &Vec3| match geometry {
+        FieldGeometry::Compact { extent, .. } => {
+            x.z >= extent.lo && x.z <= extent.hi && radial(x, axis) <= extent.reach
+        }
+        _ => true,
     };
     let mut out = Fields {
         layers: vec![
@@ -154,6 +173,9 @@ pub fn fields(
     let mut counts_l = vec![0usize; layers];
     let mut counts_r = vec![0usize; out.rings.len()];
     for (k, x) in bodies.x.iter().enumerate() {
+        if !inside(x) {
+            continue;
+        }
         let vp = sphere_volume(bodies.r[k]);
         let z = match geometry {
             FieldGeometry::Box { size } => (x.z - z0).rem_euclid(size.z),
@@ -168,7 +190,8 @@ pub fn fields(
         add(&mut out.layers[l]);
         counts_l[l] += 1;
         if let Some(radius) = ring_radius {
-            let rho2 = (x.x * x.x + x.y * x.y) / (radius * radius);
+            let (dx, dy) = (x.x - axis.0, x.y - axis.1);
+            let rho2 = (dx * dx + dy * dy) / (radius * radius);
             let j = ((rho2 * rings as f64).floor().max(0.0) as usize).min(rings - 1);
             add(&mut out.rings[j]);
             counts_r[j] += 1;

@@ -503,7 +503,14 @@ fn field_plots(dir: &Path, stem: &str, last: &Sample, when: &str) -> Result<Vec<
     let mpa = 1e-6;
     let f = &last.fields;
     if !f.layers.is_empty() {
-        let h = last.height.max(f64::MIN_POSITIVE);
+        // the die's height between the punches, or a free compact's own (its fields are cells
+        // of the cylinder of its extent, from its lowest point)
+        let h = if last.height > 0.0 {
+            last.height
+        } else {
+            last.specimen_height
+        }
+        .max(f64::MIN_POSITIVE);
         let lz = |k: usize| (k as f64 + 0.5) / f.layers.len() as f64 * h * 1e6;
         let mut charts = vec![
             Chart {

@@ -1157,7 +1157,7 @@ fn measure(
             height: d.geometry.top,
         },
         Walls::Periodic(p) => FieldGeometry::Box { size: p.size },
-        Walls::Open | Walls::Floor(_) => FieldGeometry::None,
+        Walls::Open | Walls::Floor(_) => FieldGeometry::Compact { axis, extent },
     };
     *sample = Sample {
         time: process.time,

@@ -71,15 +71,43 @@ fn an_ejected_compact_stands_at_rest_on_the_bottom_punch_within_the_die_it_left(
 }
 
 #[test]
-fn rows_after_the_ejection_keep_the_header_width_with_the_die_fields_left_empty() {
-    let (header, rows) = pressed_and_ejected("ejection_columns");
-    let layer = header.iter().position(|h| h == "layer0_axial").unwrap();
+fn after_the_ejection_the_layers_and_rings_are_the_free_compacts_own() {
+    let (header, rows) = pressed_and_ejected("ejection_fields");
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     for r in &rows {
         assert_eq!(r.len(), header.len(), "row at t = {} s", r[0]);
     }
-    let pressed = rows.iter().rfind(|r| r[2] == "compaction").unwrap();
-    assert!(pressed[layer].parse::<f64>().is_ok());
-    assert_eq!(rows.last().unwrap()[layer], "");
+    let ejected = rows.last().unwrap();
+    let get = |name: &str| ejected[col(name)].parse::<f64>().unwrap();
+    // equal volumes of the compact's cylinder, the same particles as its density: the cells'
+    // mean density is the compact's
+    let cells = |kind: &str| {
+        (0..)
+            .map_while(|k| {
+                header
+                    .iter()
+                    .position(|h| *h == format!("{kind}{k}_density"))
+            })
+            .map(|c| ejected[c].parse::<f64>().unwrap())
+            .collect::<Vec<f64>>()
+    };
+    let rho = get("relative_density");
+    for kind in ["layer", "ring"] {
+        let d = cells(kind);
+        assert!(d.len() > 1, "{kind}s: {d:?}");
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        assert!(
+            (mean / rho - 1.0).abs() < 1e-9,
+            "{kind}s {d:?}, density {rho}"
+        );
+    }
+    // (a ring takes each particle whole at its centre, so the outermost, narrower than a
+    // particle, holds few: the layers are the ones to read a density from)
+    let layers = cells("layer");
+    assert!(
+        layers.iter().all(|&x| x > 0.4 && x < 0.75),
+        "layers {layers:?}"
+    );
 }
 
 #[test]
