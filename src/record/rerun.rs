@@ -50,6 +50,9 @@ impl Recorder for RerunSink {
     fn phase_started(&mut self, name: ProcessPhase, time: f64, step: u64) -> io::Result<()> {
         let r = self.rec()?;
         r.set_time(step, time);
+        if name == ProcessPhase::Ejection {
+            r.remove_die().map_err(io_err)?;
+        }
         r.phase(&format!("{name} starts at {time:.1} s (step {step})"))
             .map_err(io_err)
     }

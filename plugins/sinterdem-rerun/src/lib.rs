@@ -13,7 +13,7 @@
 //! |---|---|---|
 //! | `specimen` | Transform3D (static) | a scale of 10⁶: the scene is drawn in µm |
 //! | `specimen/particles` | Points3D | centres (m), radii (m), colour by particle mean stress |
-//! | `specimen/die` | Cylinders3D (static) | the die wall, wireframe |
+//! | `specimen/die` | Cylinders3D | the die wall, wireframe, until an ejection clears it |
 //! | `specimen/punch` | Cylinders3D | the top punch at its current height |
 //! | `process/temperature`, `process/pressure`, `process/relative_density`, `process/contacts`, … | Scalars | the `/process` series |
 //! | `stress/axial`, `stress/radial`, `stress/principal/{1,2,3}` | Scalars | Pa, tension positive |
@@ -221,18 +221,24 @@ impl RerunRecorder {
             .with_index("process_time", TimeCell::from_duration_nanos(nanos));
     }
 
-    /// The die wall, static, from z = 0 to `height` (m).
+    /// The die wall from z = 0 to `height` (m), from now on (until [`Self::remove_die`]).
     pub fn die(&mut self, height: f64) -> Result<(), Error> {
         let Some(r) = self.die_radius else {
             return Ok(());
         };
         self.log_at(
             "specimen/die".into(),
-            true,
+            false,
             &rerun::Cylinders3D::from_lengths_and_radii([height as f32], [r as f32])
                 .with_centers([[0.0, 0.0, (height / 2.0) as f32]])
                 .with_fill_mode(rerun::components::FillMode::MajorWireframe),
         )
+    }
+
+    /// The die wall and the top punch are gone from now on (an ejection).
+    pub fn remove_die(&mut self) -> Result<(), Error> {
+        self.log("specimen/die", &rerun::Clear::flat())?;
+        self.log("specimen/punch", &rerun::Clear::flat())
     }
 
     /// The top punch at height `z` (m).
