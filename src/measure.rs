@@ -69,12 +69,12 @@ pub struct Sample {
 /// One cell of a stress field: a layer (slab along z) or a ring (equal-area annulus of the die).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FieldCell {
-    /// Volume-weighted stress of the particles whose centres lie in the cell (eq. 24 over the
-    /// cell): `(1/V_cell) Σ V_p σ_p`, Pa.
+    /// Volume-weighted stress of the particles' parts in the cell (eq. 24 over the cell):
+    /// `(1/V_cell) Σ w_p V_p σ_p`, `w_p` the part of particle p's volume in it, Pa.
     pub stress: Mat3,
-    /// Σ V_p / V_cell of those particles.
+    /// Σ w_p V_p / V_cell.
     pub relative_density: f64,
-    /// Mean particle–particle contacts per particle in the cell.
+    /// Particle–particle contacts per particle in the cell, `Σ w_p z_p / Σ w_p`.
     pub coordination: f64,
     /// Cell volume, m³.
     pub volume: f64,
@@ -93,8 +93,14 @@ impl FieldCell {
 
 /// The paper's "averaging over representative volume elements defined for any point": the
 /// specimen cut into `layers` slabs of equal height along z and (in a die) `rings` annuli of
-/// equal area. A particle belongs to the cell holding its centre; since the cells tile the
-/// specimen, `Σ V_cell σ_cell = V σ̄` (eq. 24) exactly.
+/// equal area. A particle is shared between the cells it crosses by the parts of its volume
+/// in each: exactly between layers (the spherical caps cut by the planes between them), and
+/// between rings as if the cylinder between two rings were a plane across it (its radius is
+/// many particle radii); the first cell takes what lies before it and the last what lies
+/// beyond, so the weights of a particle sum to one and, since the cells tile the specimen,
+/// `Σ V_cell σ_cell = V σ̄` (eq. 24) exactly. (Counted whole at its centre instead, a particle
+/// leaves a ring narrower than itself nearly empty: the outer ring of a die, where the wall
+/// layers the centres.)
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fields {
     /// Layers from the bottom up.
@@ -170,42 +176,67 @@ pub fn fields(
             None => Vec::new(),
         },
     };
-    let mut counts_l = vec![0usize; layers];
-    let mut counts_r = vec![0usize; out.rings.len()];
+    // Σ w_p of each cell (for the coordination)
+    let mut weight_l = vec![0.0f64; layers];
+    let mut weight_r = vec![0.0f64; out.rings.len()];
+    let dz = height / layers as f64;
     for (k, x) in bodies.x.iter().enumerate() {
         if !inside(x) {
             continue;
         }
-        let vp = sphere_volume(bodies.r[k]);
+        let r = bodies.r[k];
+        let vp = sphere_volume(r);
+        let add = |cell: &mut FieldCell, sum: &mut f64, w: f64| {
+            cell.stress += res.particle[k] * (w * vp);
+            cell.relative_density += w * vp;
+            cell.coordination += w * res.contact_count[k] as f64;
+            *sum += w;
+        };
         let z = match geometry {
             FieldGeometry::Box { size } => (x.z - z0).rem_euclid(size.z),
             _ => x.z - z0,
         };
-        let l = ((z / height * layers as f64).floor().max(0.0) as usize).min(layers - 1);
-        let add = |cell: &mut FieldCell| {
-            cell.stress += res.particle[k] * vp;
-            cell.relative_density += vp;
-            cell.coordination += res.contact_count[k] as f64;
+        // the part of the sphere below the plane between layers m − 1 and m (0 below the
+        // first layer, 1 above the last)
+        let below = |m: usize| match m {
+            0 => 0.0,
+            m if m >= layers => 1.0,
+            m => inside_fraction(m as f64 * dz - z, r),
         };
-        add(&mut out.layers[l]);
-        counts_l[l] += 1;
+        let cell = |c: f64| ((c / dz).floor().max(0.0) as usize).min(layers - 1);
+        for l in cell(z - r)..=cell(z + r) {
+            let w = below(l + 1) - below(l);
+            if w > 0.0 {
+                add(&mut out.layers[l], &mut weight_l[l], w);
+            }
+        }
         if let Some(radius) = ring_radius {
-            let (dx, dy) = (x.x - axis.0, x.y - axis.1);
-            let rho2 = (dx * dx + dy * dy) / (radius * radius);
-            let j = ((rho2 * rings as f64).floor().max(0.0) as usize).min(rings - 1);
-            add(&mut out.rings[j]);
-            counts_r[j] += 1;
+            let n = rings as f64;
+            let rho = radial(x, axis);
+            // ring j spans ρ²/R² in [j/n, (j+1)/n]; the part of the sphere within the
+            // cylinder of ring j's inner radius (0 for the first, 1 beyond the last)
+            let within = |j: usize| match j {
+                0 => 0.0,
+                j if j >= rings => 1.0,
+                j => inside_fraction(radius * (j as f64 / n).sqrt() - rho, r),
+            };
+            let ring = |q: f64| {
+                let q = q.max(0.0) / radius;
+                ((q * q * n).floor() as usize).min(rings - 1)
+            };
+            for j in ring(rho - r)..=ring(rho + r) {
+                let w = within(j + 1) - within(j);
+                if w > 0.0 {
+                    add(&mut out.rings[j], &mut weight_r[j], w);
+                }
+            }
         }
     }
-    for (cells, counts) in [(&mut out.layers, &counts_l), (&mut out.rings, &counts_r)] {
-        for (c, &n) in cells.iter_mut().zip(counts) {
+    for (cells, weights) in [(&mut out.layers, &weight_l), (&mut out.rings, &weight_r)] {
+        for (c, &w) in cells.iter_mut().zip(weights) {
             c.stress /= c.volume;
             c.relative_density /= c.volume;
-            c.coordination = if n > 0 {
-                c.coordination / n as f64
-            } else {
-                0.0
-            };
+            c.coordination = if w > 0.0 { c.coordination / w } else { 0.0 };
         }
     }
     out
