@@ -101,8 +101,8 @@ fn after_the_ejection_the_layers_and_rings_are_the_free_compacts_own() {
             "{kind}s {d:?}, density {rho}"
         );
     }
-    // (a ring takes each particle whole at its centre, so the outermost, narrower than a
-    // particle, holds few: the layers are the ones to read a density from)
+    // (the outer ring holds the free surface's roughness, from the outermost particle's reach
+    // in: its density is the surface's, lower)
     let layers = cells("layer");
     assert!(
         layers.iter().all(|&x| x > 0.4 && x < 0.75),
