@@ -251,6 +251,14 @@ impl Sample {
     pub fn radial(&self) -> f64 {
         0.5 * (self.stress[(0, 0)] + self.stress[(1, 1)])
     }
+    /// The specimen's height for people: between the punches in a die, else its own extent, m.
+    pub fn shown_height(&self) -> f64 {
+        if self.height > 0.0 {
+            self.height
+        } else {
+            self.specimen_height
+        }
+    }
 }
 
 /// Particle and specimen stresses of one state.

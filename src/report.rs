@@ -79,7 +79,7 @@ pub fn write_report(
             s,
             "- relative density {:.4}, height {:.2} µm",
             last.relative_density,
-            last.height * 1e6
+            last.shown_height() * 1e6
         );
         let _ = writeln!(
             s,

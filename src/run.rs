@@ -221,7 +221,7 @@ pub fn summary_table(phases: &[PhaseSummary]) -> String {
             p.plan.mass_scaling,
             p.last.relative_density,
             mpa(p.last.punch_stress),
-            um(p.last.height),
+            um(p.last.shown_height()),
             p.max_energy_ratio,
             p.wall_seconds
         );

@@ -15,6 +15,9 @@ fn pressed_and_ejected(label: &str) -> (Vec<String>, Vec<Vec<String>>) {
             "record.plots=false",
         ],
     );
+    let report = std::fs::read_to_string(out.join("small_press_and_sinter.md")).unwrap();
+    // at rest and unloaded, its kinetic over elastic energy means nothing: no warning of it
+    assert!(!report.contains("ejection: not quasi-static"), "{report}");
     let text = std::fs::read_to_string(out.join("small_press_and_sinter.csv")).unwrap();
     let mut lines = text.lines();
     let header = lines

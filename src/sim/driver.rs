@@ -302,7 +302,18 @@ impl Simulation {
             process.filling_time
         };
         let period_ratio = self.column_period() / plan.duration.max(f64::MIN_POSITIVE);
-        if plan.name.is_timed() && plan.duration > 0.0 {
+        // a phase whose packing carries next to nothing of the run's largest elastic energy is
+        // unloaded (a compact ejected and at rest): its kinetic over elastic energy means
+        // nothing
+        let run_elastic = self
+            .summary
+            .samples
+            .iter()
+            .map(|s| s.elastic_energy)
+            .fold(0.0, f64::max);
+        let phase_elastic = energies.iter().map(|e| e.1).fold(0.0, f64::max);
+        let unloaded = phase_elastic < 1e-5 * run_elastic;
+        if plan.name.is_timed() && plan.duration > 0.0 && !unloaded {
             // calibrated on the NiAl mass-scaling study (docs/performance.md): at a typical
             // ratio of 1e-2 the stresses differ from a run with 10× less mass scaling by
             // ≤ 1.2 % of the load; the warning starts at three times that
