@@ -172,3 +172,34 @@ fn an_undamped_neck_rings_undiminished_and_a_damped_one_decays_by_the_logarithmi
         );
     }
 }
+
+#[test]
+fn a_bonded_neck_under_the_compaction_law_is_damped_by_the_necks_dashpot() {
+    use sinterdem::contact::kelvin_voigt::KelvinVoigt;
+    let (u, u0, rate, sqrt_m) = (2e-8, 1e-8, 3e-9, 50.0);
+    let force = |zeta: f64| {
+        let m = damped(zeta);
+        let law = KelvinVoigt::new(&LawContext {
+            material: &m,
+            temperature: 293.15,
+        });
+        let mut s = ContactState {
+            touching: true,
+            bonded: true,
+            rest_overlap: u0,
+            prev_overlap: u,
+        };
+        (
+            law.normal_force::<true>(&geometry(u, rate, 1e-3, sqrt_m), &mut s),
+            m.contact_stiffness,
+        )
+    };
+    let (undamped, k) = force(0.0);
+    assert_eq!(undamped, k * (u - u0));
+    let (f, _) = force(0.4);
+    let c = 0.4 * 2.0 * sqrt_m * k.sqrt();
+    assert!(
+        (f - (k * (u - u0) + c * rate)).abs() <= 1e-12 * f.abs(),
+        "{f}"
+    );
+}

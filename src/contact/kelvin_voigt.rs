@@ -9,7 +9,8 @@ use super::{ContactLaw, ContactState, LawContext, PairGeometry, SpringDashpot};
 /// `c_n = ζ C_cr`, `C_cr = 2 √(m_i m_j k_n / (m_i + m_j))` (eq. 9, 10) with the scaled masses.
 /// `u_0` is the permanent overlap a contact kept from sintering (0 for a fresh contact).
 /// A bonded neck (see [`super::sintering`]) stays an elastic bond `F = k_n (u − u_0)` that
-/// may carry tension, under either law.
+/// may carry tension, under either law, damped by the neck's dashpot `c u̇`,
+/// `c = ζ_s 2 √(m* k_n)`, when the material sets `neck_damping` ζ_s.
 ///
 /// With the material's `plasticity` p > 0 the spring is Walton & Braun's (1986, eq. 1–2):
 /// loading follows `k_n (1 − p) u`, unloading `k_n (u − u_0)` with the permanent overlap
@@ -27,6 +28,9 @@ pub struct KelvinVoigt {
     damping_per_root_mass: f64,
     /// Walton & Braun's plastic fraction p (0: elastic).
     pub plasticity: f64,
+    /// ζ_s · 2 √k_n of a bonded neck's dashpot (`neck_damping`), so that c = this · √m*; 0:
+    /// a bond is undamped.
+    bond_damping_per_root_mass: f64,
 }
 
 impl KelvinVoigt {
@@ -47,6 +51,7 @@ impl KelvinVoigt {
             damping_ratio,
             damping_per_root_mass: damping_ratio * 2.0 * stiffness.sqrt(),
             plasticity: 0.0,
+            bond_damping_per_root_mass: 0.0,
         }
     }
 }
@@ -59,15 +64,17 @@ impl ContactLaw for KelvinVoigt {
     const HISTORY: bool = false;
 
     fn new(ctx: &LawContext) -> Self {
+        let m = ctx.material;
         KelvinVoigt {
-            plasticity: ctx.material.plasticity,
-            ..KelvinVoigt::with(ctx.material.contact_stiffness, ctx.material.damping_ratio)
+            plasticity: m.plasticity,
+            bond_damping_per_root_mass: m.neck_damping * 2.0 * m.contact_stiffness.sqrt(),
+            ..KelvinVoigt::with(m.contact_stiffness, m.damping_ratio)
         }
     }
 
     fn spring_dashpot(&self) -> Option<SpringDashpot> {
-        // the vector kernel commits no permanent overlap
-        if self.plasticity > 0.0 {
+        // the vector kernel commits no permanent overlap and takes bonds undamped
+        if self.plasticity > 0.0 || self.bond_damping_per_root_mass > 0.0 {
             return None;
         }
         Some(SpringDashpot {
@@ -102,7 +109,8 @@ impl ContactLaw for KelvinVoigt {
             s.touching = true;
         }
         if s.bonded {
-            return elastic;
+            return elastic
+                + self.bond_damping_per_root_mass * g.sqrt_reduced_mass * g.approach_rate;
         }
         (elastic + self.damping_from_root(g.sqrt_reduced_mass) * g.approach_rate).max(0.0)
     }
