@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
-bin=target/release/sinterdem
+bin="${CARGO_TARGET_DIR:-target}/release/sinterdem"
 t() { local s=$(date +%s.%N); "$@" > /dev/null; echo "$(date +%s.%N) - $s" | bc; }
 on=$(t $bin run --quiet --out "$(mktemp -d)")
 off=$(t $bin run --quiet --out "$(mktemp -d)" --set record.rerun=false --set record.mcap=false --set record.csv=false)
