@@ -36,16 +36,22 @@ fn geometry(u: f64, rate: f64, dt: f64, sqrt_m: f64) -> PairGeometry {
     }
 }
 
-#[test]
-fn a_damped_neck_creeping_under_a_constant_spring_force_carries_no_damping_force() {
-    let m = damped(0.5);
+/// The sintering law of [`damped`]`(zeta)` at 1400 °C with its k_n, and η and F_sint of the
+/// floored neck a_min = 0.5 R* (R* = 2.5 µm).
+fn floored_neck(zeta: f64) -> (Sintering, f64, f64, f64) {
+    let m = damped(zeta);
     let law = Sintering::new(&LawContext {
         material: &m,
         temperature: 1673.15,
     });
-    let k = m.contact_stiffness;
     let a = law.neck_radius(1e-12, 2.5e-6, 5e-6);
     let (eta, f_sint) = (law.viscosity(a), law.driving_force(a, 2.5e-6));
+    (law, m.contact_stiffness, eta, f_sint)
+}
+
+#[test]
+fn a_damped_neck_creeping_under_a_constant_spring_force_carries_no_damping_force() {
+    let (law, k, eta, f_sint) = floored_neck(0.5);
     let force = 1e-6;
     let mut s = ContactState {
         touching: true,
@@ -55,14 +61,14 @@ fn a_damped_neck_creeping_under_a_constant_spring_force_carries_no_damping_force
     let dt = eta / k * 0.3;
     let mut u = force / k;
     for n in 1..=200 {
-        // the increment that keeps the spring at F over an exact step
-        let decay = (-dt * k / eta).exp();
+        // the increment that keeps the spring at F over an exact step (F = F e^{−x} +
+        // η u̇ (1 − e^{−x}) holds for u̇ = F/η)
         let du = force * dt / eta;
         u += du;
         let f = law.normal_force::<true>(&geometry(u, du / dt, dt, 1e3), &mut s) + f_sint;
         assert!(
             (f - force).abs() <= 1e-6 * force,
-            "step {n}: {f} N against {force} N (decay {decay})"
+            "step {n}: {f} N against {force} N"
         );
     }
 }
@@ -71,14 +77,7 @@ fn a_damped_neck_creeping_under_a_constant_spring_force_carries_no_damping_force
 fn a_damped_neck_under_constant_velocity_adds_the_dashpot_on_the_springs_rate() {
     let zeta = 0.3;
     let sqrt_m = 2.0e2;
-    let m = damped(zeta);
-    let law = Sintering::new(&LawContext {
-        material: &m,
-        temperature: 1673.15,
-    });
-    let k = m.contact_stiffness;
-    let a = law.neck_radius(1e-12, 2.5e-6, 5e-6);
-    let (eta, f_sint) = (law.viscosity(a), law.driving_force(a, 2.5e-6));
+    let (law, k, eta, f_sint) = floored_neck(zeta);
     let tau = eta / k;
     let c = zeta * 2.0 * sqrt_m * k.sqrt();
     let v = 1e-7 * 2.5e-6 / tau;
@@ -142,13 +141,9 @@ fn peaks(u: &[f64]) -> Vec<f64> {
 
 #[test]
 fn an_undamped_neck_rings_undiminished_and_a_damped_one_decays_by_the_logarithmic_decrement() {
-    let m = damped(0.0);
-    let law = Sintering::new(&LawContext {
-        material: &m,
-        temperature: 1673.15,
-    });
     // the static overlap under the driving force (constant: a = a_min)
-    let u_static = law.driving_force(0.5 * 2.5e-6, 2.5e-6) / m.contact_stiffness;
+    let (_, k, _, f_sint) = floored_neck(0.0);
+    let u_static = f_sint / k;
     // released at half the static overlap, it swings between a half and one and a half of it
     let u = ringing_pair(0.0, 0.5 * u_static, 10.5);
     let p = peaks(&u);
