@@ -172,3 +172,20 @@ def test_a_sweep_over_the_pipelines_own_seed_labels_its_rows_with_that_seed(tmp_
     frame = sinterdem.sweep(short().set("description", '"seed: 3"'), out=tmp_path / "own",
                             max_workers=1)
     assert set(frame["seed"]) == {7}
+
+
+def test_a_press_and_sinter_run_reads_back_with_the_free_compacts_columns(tmp_path):
+    # pressed, unloaded and ejected: the rows after the ejection have the header's width and
+    # the free compact's own extent, core density and fields
+    p = sinterdem.Pipeline.load(ROOT / "tests" / "pipelines" / "small_press_and_sinter.ron")
+    p = p.set("material.plasticity", 0.5).set("record.plots", False)
+    p = p.set("phases", "[Filling(method: Pour), Compaction(duration: 20.0, pressure: 30.0e6), "
+              "Unloading(duration: 10.0, pressure: 0.0), Ejection(duration: 5.0)]")
+    run = p.run(out=tmp_path, threads=2, progress=False)
+    ejected = run.process["phase"] == "ejection"
+    assert ejected.any()
+    for column in ["specimen_height", "specimen_diameter", "core_density", "layer0_density"]:
+        values = run.process[column][ejected]
+        assert np.all(np.isfinite(values)) and np.all(values > 0), column
+    assert np.all(run.process["height"][ejected] == 0.0)  # no punch
+    assert 0.45 < run.process["core_density"][-1] < 0.75
