@@ -184,8 +184,12 @@ impl ContactLaw for Sintering {
     #[inline]
     fn normal_force<const COMMIT: bool>(&self, g: &PairGeometry, s: &mut ContactState) -> f64 {
         let k = self.spring_stiffness(g);
-        // the neck's dashpot, c = ζ_s 2 √(m* k) (0 without `neck_damping`)
-        let c = self.damping * g.sqrt_reduced_mass * k.sqrt();
+        // the neck's dashpot, c = ζ_s 2 √(m* k) (0 without `neck_damping`, and then no root)
+        let c = if self.damping > 0.0 {
+            self.damping * g.sqrt_reduced_mass * k.sqrt()
+        } else {
+            0.0
+        };
         if s.bonded {
             if COMMIT {
                 s.prev_overlap = g.overlap;
