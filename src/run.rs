@@ -213,7 +213,7 @@ pub fn summary_table(phases: &[PhaseSummary]) -> String {
     for p in phases {
         let _ = writeln!(
             s,
-            "{:<11} {:>10} {:>9} {:>10.3e} {:>9.1e} {:>9.4} {:>13} {:>11} {:>9.1e} {:>7.1}s",
+            "{:<11} {:>10} {:>9} {:>10.3e} {:>9.1e} {:>9.4} {:>13} {:>11} {:>9} {:>7.1}s",
             p.name,
             duration(p.duration),
             p.steps,
@@ -222,7 +222,11 @@ pub fn summary_table(phases: &[PhaseSummary]) -> String {
             p.last.relative_density,
             mpa(p.last.punch_stress),
             um(p.last.shown_height()),
-            p.max_energy_ratio,
+            if p.unloaded {
+                "-".to_string()
+            } else {
+                format!("{:.1e}", p.max_energy_ratio)
+            },
             p.wall_seconds
         );
         for w in &p.warnings {

@@ -330,6 +330,7 @@ fn run<'py>(
         ph.set_item("punch_stress", p.last.punch_stress)?;
         ph.set_item("height", p.last.height)?;
         ph.set_item("max_energy_ratio", p.max_energy_ratio)?;
+        ph.set_item("unloaded", p.unloaded)?;
         ph.set_item("period_ratio", p.period_ratio)?;
         ph.set_item("wall_seconds", p.wall_seconds)?;
         ph.set_item("warnings", p.warnings.clone())?;

@@ -341,6 +341,7 @@ impl Simulation {
             plan: plan.clone(),
             last: sample,
             max_energy_ratio: max_ratio,
+            unloaded,
             period_ratio,
             wall_seconds: c.wall_seconds + wall.elapsed().as_secs_f64(),
             warnings,

@@ -52,6 +52,9 @@ pub struct PhaseSummary {
     pub last: Sample,
     /// Largest kinetic / elastic energy ratio among the phase's samples.
     pub max_energy_ratio: f64,
+    /// The packing carried next to nothing of the run's largest elastic energy (an ejected
+    /// compact at rest): its energy ratio means nothing and is not shown.
+    pub unloaded: bool,
     /// Period of the specimen's lowest axial mode over the phase duration.
     pub period_ratio: f64,
     /// Wall-clock seconds.
