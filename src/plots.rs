@@ -4,7 +4,7 @@
 //! stresses) for every run, and the stress and density fields of the last sample. Phases are
 //! shaded and labelled; axes are in minutes, °C, MPa and µm.
 
-use crate::measure::Sample;
+use crate::measure::{FieldCell, Sample};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -497,130 +497,85 @@ pub fn write_run_plots(dir: &Path, name: &str, samples: &[Sample]) -> Result<Vec
     Ok(files)
 }
 
+/// The stress and the density chart of the field `cells`, each cell at `x(k)` µm along the
+/// axis named `x_label`.
+fn cell_charts(
+    (stress_title, density_title): (String, &str),
+    x_label: &str,
+    cells: &[FieldCell],
+    x: impl Fn(usize) -> f64,
+) -> [Chart; 2] {
+    let series = |label: &str, colour, y: &dyn Fn(&FieldCell) -> f64| Series {
+        label: label.into(),
+        points: cells
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (x(k), y(c)))
+            .collect(),
+        colour,
+    };
+    let mpa = 1e-6;
+    [
+        Chart {
+            title: stress_title,
+            x_label: x_label.into(),
+            y_label: "stress [MPa]".into(),
+            series: vec![
+                series("σzz", COLOURS[1], &|c| c.axial() * mpa),
+                series("σrr", COLOURS[2], &|c| c.radial() * mpa),
+            ],
+            bands: vec![],
+            ..Default::default()
+        },
+        Chart {
+            title: density_title.into(),
+            x_label: x_label.into(),
+            y_label: "relative density [-]".into(),
+            series: vec![series("density", COLOURS[2], &|c| c.relative_density)],
+            bands: vec![],
+            ..Default::default()
+        },
+    ]
+}
+
 /// The layer and ring fields of `last` (stresses and density; `when` says which instant, in the
 /// title) as `stem.png`/`.svg` in `dir`; nothing without fields.
 fn field_plots(dir: &Path, stem: &str, last: &Sample, when: &str) -> Result<Vec<PathBuf>, String> {
-    let mpa = 1e-6;
     let f = &last.fields;
-    if !f.layers.is_empty() {
-        // the die's height between the punches, or a free compact's own (its fields are cells
-        // of the cylinder of its extent, from its lowest point)
-        let h = if last.height > 0.0 {
-            last.height
-        } else {
-            last.specimen_height
-        }
-        .max(f64::MIN_POSITIVE);
-        let lz = |k: usize| (k as f64 + 0.5) / f.layers.len() as f64 * h * 1e6;
-        let mut charts = vec![
-            Chart {
-                title: format!("Layer stresses {when}, t = {:.1} min", last.time / 60.0),
-                x_label: "height [µm]".into(),
-                y_label: "stress [MPa]".into(),
-                series: vec![
-                    Series {
-                        label: "σzz".into(),
-                        points: f
-                            .layers
-                            .iter()
-                            .enumerate()
-                            .map(|(k, c)| (lz(k), c.axial() * mpa))
-                            .collect(),
-                        colour: COLOURS[1],
-                    },
-                    Series {
-                        label: "σrr".into(),
-                        points: f
-                            .layers
-                            .iter()
-                            .enumerate()
-                            .map(|(k, c)| (lz(k), c.radial() * mpa))
-                            .collect(),
-                        colour: COLOURS[2],
-                    },
-                ],
-                bands: vec![],
-                ..Default::default()
-            },
-            Chart {
-                title: "Layer density".into(),
-                x_label: "height [µm]".into(),
-                y_label: "relative density [-]".into(),
-                series: vec![Series {
-                    label: "density".into(),
-                    points: f
-                        .layers
-                        .iter()
-                        .enumerate()
-                        .map(|(k, c)| (lz(k), c.relative_density))
-                        .collect(),
-                    colour: COLOURS[2],
-                }],
-                bands: vec![],
-                ..Default::default()
-            },
-        ];
-        if !f.rings.is_empty() {
-            // ring k spans r²/R² in [k/n, (k+1)/n]: plot at its mid-area radius
-            let n = f.rings.len() as f64;
-            let radius = (f.rings[0].volume * n / (std::f64::consts::PI * h)).sqrt();
-            let rr = |k: usize| ((k as f64 + 0.5) / n).sqrt() * radius * 1e6;
-            charts.push(Chart {
-                title: "Ring stresses".into(),
-                x_label: "radius [µm]".into(),
-                y_label: "stress [MPa]".into(),
-                series: vec![
-                    Series {
-                        label: "σzz".into(),
-                        points: f
-                            .rings
-                            .iter()
-                            .enumerate()
-                            .map(|(k, c)| (rr(k), c.axial() * mpa))
-                            .collect(),
-                        colour: COLOURS[1],
-                    },
-                    Series {
-                        label: "σrr".into(),
-                        points: f
-                            .rings
-                            .iter()
-                            .enumerate()
-                            .map(|(k, c)| (rr(k), c.radial() * mpa))
-                            .collect(),
-                        colour: COLOURS[2],
-                    },
-                ],
-                bands: vec![],
-                ..Default::default()
-            });
-            charts.push(Chart {
-                title: "Ring density".into(),
-                x_label: "radius [µm]".into(),
-                y_label: "relative density [-]".into(),
-                series: vec![Series {
-                    label: "density".into(),
-                    points: f
-                        .rings
-                        .iter()
-                        .enumerate()
-                        .map(|(k, c)| (rr(k), c.relative_density))
-                        .collect(),
-                    colour: COLOURS[2],
-                }],
-                bands: vec![],
-                ..Default::default()
-            });
-        }
-        let rows = charts.len().div_ceil(2);
-        return write_figure(
-            &dir.join(stem),
-            &charts,
-            (rows, 2),
-            (1200, 450 * rows as u32),
-        );
+    if f.layers.is_empty() {
+        return Ok(Vec::new());
     }
-    Ok(Vec::new())
+    // the die's height between the punches, or a free compact's own (its fields are cells of
+    // the cylinder of its extent, from its lowest point)
+    let h = last.shown_height().max(f64::MIN_POSITIVE);
+    let n = f.layers.len() as f64;
+    let mut charts = Vec::from(cell_charts(
+        (
+            format!("Layer stresses {when}, t = {:.1} min", last.time / 60.0),
+            "Layer density",
+        ),
+        "height [µm]",
+        &f.layers,
+        |k| (k as f64 + 0.5) / n * h * 1e6,
+    ));
+    if !f.rings.is_empty() {
+        // ring k spans r²/R² in [k/n, (k+1)/n]: plot at its mid-area radius
+        let n = f.rings.len() as f64;
+        let radius = (f.rings[0].volume * n / (std::f64::consts::PI * h)).sqrt();
+        charts.extend(cell_charts(
+            ("Ring stresses".into(), "Ring density"),
+            "radius [µm]",
+            &f.rings,
+            |k| ((k as f64 + 0.5) / n).sqrt() * radius * 1e6,
+        ));
+    }
+    let rows = charts.len().div_ceil(2);
+    write_figure(
+        &dir.join(stem),
+        &charts,
+        (rows, 2),
+        (1200, 450 * rows as u32),
+    )
 }
 
 /// The run's plots as a recorder plugin: it keeps every sample and writes the plots when the
