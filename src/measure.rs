@@ -152,9 +152,7 @@ pub fn fields(
         _ => (0.0, 0.0),
     };
     let inside = |x: &Vec3| match geometry {
-        FieldGeometry::Compact { extent, .. } => {
-            x.z >= extent.lo && x.z <= extent.hi && radial(x, axis) <= extent.reach
-        }
+        FieldGeometry::Compact { extent, .. } => extent.holds(x, axis),
         _ => true,
     };
     let mut out = Fields {
@@ -204,12 +202,9 @@ pub fn fields(
             m => inside_fraction(m as f64 * dz - z, r),
         };
         let cell = |c: f64| ((c / dz).floor().max(0.0) as usize).min(layers - 1);
-        for l in cell(z - r)..=cell(z + r) {
-            let w = below(l + 1) - below(l);
-            if w > 0.0 {
-                add(&mut out.layers[l], &mut weight_l[l], w);
-            }
-        }
+        share(cell(z - r), cell(z + r), below, |l, w| {
+            add(&mut out.layers[l], &mut weight_l[l], w)
+        });
         if let Some(radius) = ring_radius {
             let n = rings as f64;
             let rho = radial(x, axis);
@@ -224,12 +219,9 @@ pub fn fields(
                 let q = q.max(0.0) / radius;
                 ((q * q * n).floor() as usize).min(rings - 1)
             };
-            for j in ring(rho - r)..=ring(rho + r) {
-                let w = within(j + 1) - within(j);
-                if w > 0.0 {
-                    add(&mut out.rings[j], &mut weight_r[j], w);
-                }
-            }
+            share(ring(rho - r), ring(rho + r), within, |j, w| {
+                add(&mut out.rings[j], &mut weight_r[j], w)
+            });
         }
     }
     for (cells, weights) in [(&mut out.layers, &weight_l), (&mut out.rings, &weight_r)] {
@@ -240,6 +232,23 @@ pub fn fields(
         }
     }
     out
+}
+
+/// Give each of the cells `first..=last` that a sphere crosses its part `w = F(c + 1) − F(c)`,
+/// `F(c)` being the part of the sphere before cell c's lower boundary (0 for the first cell, 1
+/// past the last), by `add(c, w)`, skipping cells it does not reach.
+fn share(
+    first: usize,
+    last: usize,
+    before: impl Fn(usize) -> f64,
+    mut add: impl FnMut(usize, f64),
+) {
+    for c in first..=last {
+        let w = before(c + 1) - before(c);
+        if w > 0.0 {
+            add(c, w);
+        }
+    }
 }
 
 impl Sample {
@@ -456,6 +465,11 @@ impl Extent {
         Extent { lo, hi, reach }
     }
 
+    /// Whether the centre `x` lies within the extent about the vertical through `axis`.
+    pub fn holds(&self, x: &Vec3, axis: (f64, f64)) -> bool {
+        x.z >= self.lo && x.z <= self.hi && radial(x, axis) <= self.reach
+    }
+
     /// Height `hi − lo` and diameter `2 reach`, m.
     pub fn size(&self) -> (f64, f64) {
         (self.hi - self.lo, 2.0 * self.reach)
@@ -468,31 +482,11 @@ impl Extent {
             .x
             .iter()
             .zip(&bodies.r)
-            .filter(|(x, _)| x.z >= self.lo && x.z <= self.hi && radial(x, axis) <= self.reach)
+            .filter(|(x, _)| self.holds(x, axis))
             .map(|(_, &r)| sphere_volume(r))
             .sum()
     }
-}
 
-/// The core of a specimen: a coaxial cylinder of this fraction of its radius and of its height,
-/// about its mid-height.
-pub const CORE_FRACTION: f64 = 0.6;
-
-/// Fraction of a sphere's volume on the inner side of a plane at signed distance `h` from its
-/// centre (`h > 0`: the centre is inside), `1 − (r − h)² (2r + h) / (4 r³)` for |h| < r (the
-/// spherical cap's volume `π (r − h)² (2r + h) / 3` over the sphere's).
-#[inline]
-pub fn inside_fraction(h: f64, r: f64) -> f64 {
-    if h >= r {
-        1.0
-    } else if h <= -r {
-        0.0
-    } else {
-        1.0 - (r - h) * (r - h) * (2.0 * r + h) / (4.0 * r * r * r)
-    }
-}
-
-impl Extent {
     /// Solid fraction of the specimen's core: the coaxial cylinder of [`CORE_FRACTION`] of the
     /// extent's radius and height about its mid-height, each sphere counted by the part of its
     /// volume within the core's end planes and within its mantle (the mantle taken as a plane
@@ -522,6 +516,24 @@ impl Extent {
             })
             .sum();
         solid / (std::f64::consts::PI * radius * radius * 2.0 * half)
+    }
+}
+
+/// The core of a specimen: a coaxial cylinder of this fraction of its radius and of its height,
+/// about its mid-height.
+pub const CORE_FRACTION: f64 = 0.6;
+
+/// Fraction of a sphere's volume on the inner side of a plane at signed distance `h` from its
+/// centre (`h > 0`: the centre is inside), `1 − (r − h)² (2r + h) / (4 r³)` for |h| < r (the
+/// spherical cap's volume `π (r − h)² (2r + h) / 3` over the sphere's).
+#[inline]
+pub fn inside_fraction(h: f64, r: f64) -> f64 {
+    if h >= r {
+        1.0
+    } else if h <= -r {
+        0.0
+    } else {
+        1.0 - (r - h) * (r - h) * (2.0 * r + h) / (4.0 * r * r * r)
     }
 }
 
