@@ -297,24 +297,17 @@ pub fn apply_override(source: &str, assignment: &str) -> Result<String, String> 
                 .rev()
                 .find(|&k| matches!(walk(source, &parts[..k].join(".")), Walk::Found(..)));
             let top = match walk(source, "integrator") {
-                Walk::Found(a, b) => Some((a, b)),
+                Walk::Found(a, b) => Some(&source[a..b]),
                 _ => None,
             };
-            match known {
+            match (known, top) {
                 // a phase's missing integrator starts as the pipeline's, then takes the field
-                Some(k)
-                    if k + 1 < parts.len()
-                        && k > 0
-                        && parts[k] == "integrator"
-                        && top.is_some() =>
-                {
-                    let (a, b) = top.unwrap_or_default();
+                (Some(k), Some(top)) if k + 1 < parts.len() && parts[k] == "integrator" => {
                     let lacks = parts[..=k].join(".");
-                    let copy = one_line(&source[a..b]);
-                    let with = apply_override(source, &format!("{lacks}={copy}"))?;
+                    let with = apply_override(source, &format!("{lacks}={}", one_line(top)))?;
                     apply_override(&with, assignment)
                 }
-                Some(k) if k + 1 < parts.len() => {
+                (Some(k), _) if k + 1 < parts.len() => {
                     let (have, lacks) = (parts[..k].join("."), parts[..=k].join("."));
                     Err(format!(
                         "`{have}` has no `{}`: give it whole, as `--set {lacks}=…` with its \

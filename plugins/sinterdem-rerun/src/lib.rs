@@ -6,7 +6,7 @@
 //! flushes on a timer and which stamps the store and its rows with the wall clock. The footer
 //! (the chunk index the viewer loads lazily from) is built here with the SDK's manifest builder,
 //! its schema's columns in name order (the SDK's own footer lists them in hash-map order). Rows are
-//! batched per entity into chunks of [`ROWS_PER_CHUNK`] (and what is left at [`RerunRecorder::flush`]).
+//! batched per entity into chunks of [`ROWS_PER_CHUNK`] (and what is left at [`RerunRecorder::finish`]).
 //! Entities:
 //!
 //! | entity | archetype | content |
@@ -302,22 +302,18 @@ impl RerunRecorder {
         )
     }
 
-    /// Write every queued row and everything written so far to the file.
-    pub fn flush(&mut self) -> Result<(), Error> {
+    /// Write every queued row as chunks (in the entities' order).
+    fn write_pending(&mut self) -> Result<(), Error> {
         let keys: Vec<(String, bool)> = self.pending.keys().cloned().collect();
         for key in &keys {
             self.write_chunk(key)?;
         }
-        self.encoder.flush_blocking()?;
         Ok(())
     }
 
     /// Write what is queued, the end-of-stream marker and the footer, and close the file.
     pub fn finish(mut self) -> Result<(), Error> {
-        let keys: Vec<(String, bool)> = self.pending.keys().cloned().collect();
-        for key in &keys {
-            self.write_chunk(key)?;
-        }
+        self.write_pending()?;
         let mut manifest = std::mem::take(&mut self.manifest).build(self.store.clone())?;
         let mut fields = manifest.sorbet_schema.fields().to_vec();
         fields.sort_by(|a, b| a.name().cmp(b.name()));
