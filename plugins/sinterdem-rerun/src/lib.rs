@@ -50,6 +50,12 @@ pub const ROWS_PER_CHUNK: usize = 256;
 /// The time part of every id (a fixed instant; the counter orders them).
 const ID_NANOS: u64 = 1;
 
+/// The queued rows of one entity: its path and each row's id, time and components.
+type Pending = (
+    EntityPath,
+    Vec<(RowId, TimePoint, Vec<rerun::SerializedComponentBatch>)>,
+);
+
 /// An open Rerun recording.
 pub struct RerunRecorder {
     encoder: Encoder<BufWriter<File>>,
@@ -62,9 +68,9 @@ pub struct RerunRecorder {
     next_id: u64,
     /// The time of what is logged next.
     time: TimePoint,
-    /// Rows not yet written, by entity (a B-tree: written in the same order every run).
-    pending:
-        BTreeMap<(String, bool), Vec<(RowId, TimePoint, Vec<rerun::SerializedComponentBatch>)>>,
+    /// Rows not yet written, by entity path and whether static (a B-tree: written in the same
+    /// order every run).
+    pending: BTreeMap<(String, bool), Pending>,
     reference_stress: f64,
     die_radius: Option<f64>,
 }
@@ -172,7 +178,10 @@ impl RerunRecorder {
             self.time.clone()
         };
         let key = (path.to_string(), is_static);
-        let rows = self.pending.entry(key.clone()).or_default();
+        let (_, rows) = self
+            .pending
+            .entry(key.clone())
+            .or_insert_with(|| (path, Vec::new()));
         rows.push((row, time, archetype.as_serialized_batches()));
         if rows.len() >= ROWS_PER_CHUNK {
             self.write_chunk(&key)?;
@@ -181,11 +190,11 @@ impl RerunRecorder {
     }
 
     fn write_chunk(&mut self, key: &(String, bool)) -> Result<(), Error> {
-        let Some(rows) = self.pending.remove(key) else {
+        let Some((path, rows)) = self.pending.remove(key) else {
             return Ok(());
         };
         let id = ChunkId::from_tuid(self.id());
-        let mut builder = Chunk::builder_with_id(id, EntityPath::parse_forgiving(&key.0));
+        let mut builder = Chunk::builder_with_id(id, path);
         for (row, time, batches) in rows {
             builder = builder.with_serialized_batches(row, time, batches);
         }
